@@ -1,0 +1,111 @@
+"""Small vectorised geometric queries shared by the rig, meshing and FEM stages.
+
+Shapes follow the package glossary: ``V (n, d)`` vertex positions, ``T (t, d+1)``
+simplices (triangles for d = 2, tetrahedra for d = 3).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def bounding_box_diagonal(V: np.ndarray) -> float:
+    """Length of the diagonal of the axis-aligned bounding box of ``V (n, d)``.
+
+    This is the shape's size: every tolerance in bbweights is relative to it.
+
+    >>> bounding_box_diagonal(np.array([[0., 0.], [3., 4.]]))
+    5.0
+    """
+    V = np.asarray(V, dtype=float)
+    if len(V) == 0:
+        return 0.0
+    return float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+
+
+def simplex_signed_volumes(V: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """(t,) signed areas (triangles in 2-D) or volumes (tetrahedra in 3-D).
+
+    Positive for counter-clockwise triangles and for tetrahedra whose first
+    three vertices turn counter-clockwise seen from the fourth's opposite side
+    (``det[v1-v0, v2-v0, v3-v0] / 6 > 0``, libigl's convention).
+    """
+    V = np.asarray(V, dtype=float)
+    T = np.asarray(T)
+    E = V[T[:, 1:]] - V[T[:, :1]]
+    if T.shape[1] == 3:
+        return 0.5 * (E[:, 0, 0] * E[:, 1, 1] - E[:, 0, 1] * E[:, 1, 0])
+    return np.linalg.det(E) / 6.0
+
+
+def point_segment_distance(X: np.ndarray, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distances from points to segments, with the closest point's parameter.
+
+    Parameters
+    ----------
+    X : (n, d) float
+        Query points.
+    A, B : (d,) or (n, d) float
+        Segment end points (broadcast against ``X``).
+
+    Returns
+    -------
+    dist : (n,) float
+        Euclidean distance from each point to its segment.
+    t : (n,) float
+        Parameter in [0, 1] of the closest point ``A + t (B - A)``.
+    """
+    X = np.asarray(X, dtype=float)
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    AB = B - A
+    denom = np.maximum(np.sum(AB * AB, axis=-1), np.finfo(float).tiny)
+    t = np.clip(np.sum((X - A) * AB, axis=-1) / denom, 0.0, 1.0)
+    P = A + t[..., None] * AB
+    return np.linalg.norm(X - P, axis=-1), t
+
+
+def point_triangle_barycentric(X: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray
+                               ) -> tuple[np.ndarray, np.ndarray]:
+    """Distances from points to a triangle's plane region, with barycentric coordinates.
+
+    Parameters
+    ----------
+    X : (n, 3) float
+        Query points.
+    A, B, C : (3,) float
+        Triangle corners.
+
+    Returns
+    -------
+    dist : (n,) float
+        Distance from each point to the closest point of the (closed) triangle.
+    bary : (n, 3) float
+        Barycentric coordinates (clamped to the triangle) of that closest point.
+    """
+    X = np.asarray(X, dtype=float)
+    A, B, C = (np.asarray(p, dtype=float) for p in (A, B, C))
+    e0, e1 = B - A, C - A
+    G = np.array([[e0 @ e0, e0 @ e1], [e0 @ e1, e1 @ e1]])
+    rhs = np.stack([(X - A) @ e0, (X - A) @ e1], axis=1)
+    uv = np.linalg.solve(G, rhs.T).T
+    bary = np.column_stack([1 - uv.sum(axis=1), uv])
+    inside = np.all(bary >= 0, axis=1)
+    dist = np.full(len(X), np.inf)
+    P = bary @ np.stack([A, B, C])
+    dist[inside] = np.linalg.norm(X[inside] - P[inside], axis=1)
+    # Outside the triangle the closest point lies on an edge.
+    out = ~inside
+    if out.any():
+        best = np.full(out.sum(), np.inf)
+        best_bary = np.zeros((out.sum(), 3))
+        for (i, j, p, q) in ((0, 1, A, B), (1, 2, B, C), (2, 0, C, A)):
+            d, t = point_segment_distance(X[out], p, q)
+            better = d < best
+            best[better] = d[better]
+            nb = np.zeros((better.sum(), 3))
+            nb[:, i] = 1 - t[better]
+            nb[:, j] = t[better]
+            best_bary[better] = nb
+        dist[out] = best
+        bary[out] = best_bary
+    return dist, bary

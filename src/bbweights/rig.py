@@ -1,0 +1,181 @@
+"""Handles (points, bones, cages) and the boundary conditions they impose.
+
+Glossary (shared with the rest of the package)::
+
+    C   (c, d) float   joint positions
+    BE  (nb, 2) int    bone edges, rows of joint indices (tail, tip)
+    CE  (ne, 2) int    cage edges, joining two point handles
+    PE  (np, 2) int    pseudo edges: hierarchy only, no boundary condition
+    CF  (nf, 3) int    cage faces (3-D cages), triangles of point handles
+    P   (p,) int       point handles: joints on no bone, in joint order
+
+Weight columns follow libigl's order: the point handles in joint order, then
+the bones in edge order, so ``m = p + nb`` columns.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RigError
+
+
+def _index_array(a, name: str, cols: int) -> np.ndarray:
+    if a is None:
+        return np.zeros((0, cols), dtype=np.int64)
+    a = np.asarray(a)
+    if a.size == 0:
+        return np.zeros((0, cols), dtype=np.int64)
+    if a.ndim != 2 or a.shape[1] != cols:
+        raise RigError(f"{name} must have shape (k, {cols}), got {a.shape}")
+    if not np.issubdtype(a.dtype, np.integer):
+        if not np.all(np.isfinite(a)) or np.any(a != np.round(a)):
+            raise RigError(f"{name} must hold integer joint indices")
+    return a.astype(np.int64)
+
+
+@dataclass(frozen=True)
+class Rig:
+    """A set of handles: point handles, bones and cages, mixed freely.
+
+    Parameters
+    ----------
+    joints : (c, d) float
+        Joint positions ``C`` (d = 2 or 3).
+    bones : (nb, 2) int or None
+        Bone edges ``BE`` (0-based joint indices). None means no bones.
+    cage_edges : (ne, 2) int or None
+        Cage edges ``CE``, each joining two point handles.
+    pseudo_edges : (np, 2) int or None
+        Pseudo edges ``PE``: part of the hierarchy, no boundary condition.
+    cage_faces : (nf, 3) int or None
+        Triangles of point handles bounding a 3-D cage (weights are
+        barycentric on them).
+
+    Raises
+    ------
+    RigError
+        Empty rig, non-finite joints, indices out of range, zero-length bones,
+        cage edges or faces that join joints which are not point handles.
+
+    Examples
+    --------
+    >>> rig = Rig(joints=[[0, 0], [1, 0], [2, 0]], bones=[[0, 1]])
+    >>> rig.point_handles.tolist(), rig.n_handles
+    ([2], 2)
+    """
+
+    joints: np.ndarray
+    bones: np.ndarray = field(default=None)
+    cage_edges: np.ndarray = field(default=None)
+    pseudo_edges: np.ndarray = field(default=None)
+    cage_faces: np.ndarray = field(default=None)
+
+    def __post_init__(self):
+        C = np.asarray(self.joints, dtype=float)
+        if C.ndim != 2 or C.shape[0] == 0:
+            raise RigError(f"the rig is empty: joints must have shape (c, d) with c >= 1, got {C.shape}")
+        if C.shape[1] not in (2, 3):
+            raise RigError(f"joints must be 2-D or 3-D points, got {C.shape[1]} columns")
+        if not np.all(np.isfinite(C)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(C), axis=1))[0])
+            raise RigError(f"joint {bad} has a NaN or infinite coordinate")
+        object.__setattr__(self, "joints", C)
+        for name, cols in (("bones", 2), ("cage_edges", 2), ("pseudo_edges", 2), ("cage_faces", 3)):
+            a = _index_array(getattr(self, name), name, cols)
+            if a.size and (a.min() < 0 or a.max() >= len(C)):
+                raise RigError(f"{name} refer to joint {int(a.max() if a.max() >= len(C) else a.min())}, "
+                               f"but the rig has joints 0..{len(C) - 1}")
+            object.__setattr__(self, name, a)
+        BE = self.bones
+        if len(BE):
+            lengths = np.linalg.norm(C[BE[:, 1]] - C[BE[:, 0]], axis=1)
+            scale = max(float(np.ptp(C, axis=0).max()), float(lengths.max()))
+            zero = np.flatnonzero(lengths <= 1e-12 * max(scale, 1e-300))
+            if len(zero):
+                e = int(zero[0])
+                raise RigError(f"bone {e} (joints {BE[e, 0]} -> {BE[e, 1]}) has zero length")
+        on_bone = np.zeros(len(C), bool)
+        on_bone[BE.ravel()] = True
+        for name in ("cage_edges", "cage_faces"):
+            a = getattr(self, name)
+            if a.size and on_bone[a.ravel()].any():
+                j = int(a.ravel()[on_bone[a.ravel()]][0])
+                raise RigError(f"{name} must join point handles, but joint {j} lies on a bone")
+        if self.n_handles == 0:
+            raise RigError("the rig is empty: it has no point handles and no bones")
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def dim(self) -> int:
+        """Dimension of the joint coordinates (2 or 3)."""
+        return int(self.joints.shape[1])
+
+    @property
+    def point_handles(self) -> np.ndarray:
+        """(p,) int: joints on no bone, in joint order (libigl's ``P``)."""
+        on_bone = np.zeros(len(self.joints), bool)
+        on_bone[self.bones.ravel()] = True
+        return np.flatnonzero(~on_bone)
+
+    @property
+    def n_handles(self) -> int:
+        """Number of weight columns: point handles plus bones."""
+        return int(len(self.point_handles) + len(self.bones))
+
+    def handle_names(self) -> list[str]:
+        """Readable names of the weight columns, in column order."""
+        names = [f"point {int(j)}" for j in self.point_handles]
+        names += [f"bone {e} ({int(a)}-{int(b)})" for e, (a, b) in enumerate(self.bones)]
+        return names
+
+    def bone_parents(self) -> np.ndarray:
+        """(nb,) int: each bone's parent bone (the bone whose tip is its tail), -1 for roots."""
+        BE = self.bones
+        parent = np.full(len(BE), -1, dtype=np.int64)
+        tip_of = {int(tip): e for e, tip in enumerate(BE[:, 1])}
+        for e, tail in enumerate(BE[:, 0]):
+            parent[e] = tip_of.get(int(tail), -1)
+        return parent
+
+    def bone_samples(self, per_bone: int) -> tuple[np.ndarray, np.ndarray]:
+        """Points spread evenly along every bone, endpoints included.
+
+        Parameters
+        ----------
+        per_bone : int
+            Number of samples strictly inside each bone (>= 0).
+
+        Returns
+        -------
+        points : (k, d) float
+            The joints of all bones (each once) followed by the interior samples.
+        bone : (k,) int
+            The bone each interior sample belongs to, -1 for joints.
+        """
+        C, BE = self.joints, self.bones
+        ends = np.unique(BE.ravel())
+        t = np.arange(1, per_bone + 1) / (per_bone + 1)
+        inner = (C[BE[:, 0]][:, None, :] * (1 - t)[None, :, None]
+                 + C[BE[:, 1]][:, None, :] * t[None, :, None]).reshape(-1, C.shape[1])
+        owner = np.repeat(np.arange(len(BE)), per_bone)
+        return (np.vstack([C[ends], inner]),
+                np.concatenate([np.full(len(ends), -1), owner]))
+
+    # ------------------------------------------------------------------ files
+    @classmethod
+    def from_file(cls, path: str | Path) -> "Rig":
+        """Read a rig from a libigl/gptoolbox ``.tgf`` file (see :func:`bbweights.io.read_tgf`)."""
+        from .io.tgf import read_tgf
+
+        t = read_tgf(path)
+        return cls(joints=t.joints, bones=t.bones, cage_edges=t.cage_edges, pseudo_edges=t.pseudo_edges)
+
+    def to_file(self, path: str | Path) -> None:
+        """Write the rig as ``.tgf``."""
+        from .io.tgf import write_tgf
+
+        write_tgf(path, self.joints, bones=self.bones, cage_edges=self.cage_edges,
+                  pseudo_edges=self.pseudo_edges)
