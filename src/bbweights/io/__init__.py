@@ -1,0 +1,22 @@
+"""Reading and writing meshes, handle graphs and matrices.
+
+* :func:`read_mesh` / :func:`write_mesh`: ``.obj``, ``.off``, ``.mesh`` (MEDIT),
+  ``.ply``, ``.stl``, ``.msh``, ``.vtk``, ``.vtu``, returning :class:`MeshData`.
+* :func:`read_tgf` / :func:`write_tgf`: libigl's ``.tgf`` handle graphs, as :class:`TGF`.
+* :func:`read_dmat` / :func:`write_dmat`: libigl's ``.dmat`` matrices.
+* :func:`read_matrix` / :func:`write_matrix`: ``.dmat``, ``.npy`` or ``.csv`` by extension.
+
+Parse errors raise :class:`bbweights.errors.FormatError` with ``file:line:``;
+writes replace the target atomically.
+"""
+from .dmat import read_dmat, write_dmat
+from .matrix import read_matrix, write_matrix
+from .mesh import MeshData, read_mesh, write_mesh
+from .tgf import TGF, read_tgf, write_tgf
+
+__all__ = [
+    "MeshData", "read_mesh", "write_mesh",
+    "TGF", "read_tgf", "write_tgf",
+    "read_dmat", "write_dmat",
+    "read_matrix", "write_matrix",
+]
