@@ -1,0 +1,20 @@
+"""Domains for weights: validation, inside tests, and meshing with the handles embedded.
+
+2-D shapes are triangulated with Triangle (:func:`triangulate_outline`,
+:func:`remesh_2d`), closed 3-D surfaces tetrahedralized with TetGen
+(:func:`tetrahedralize_surface`); :func:`prepare_domain` picks the right one
+for a loaded mesh.
+"""
+from .inside import even_odd_inside_2d, winding_number, winding_number_2d
+from .prepare import Domain, prepare_domain
+from .tetrahedralize import TetMesh, tetrahedralize_surface
+from .triangulate import remesh_2d, triangulate_outline
+from .validate import (boundary_edges, boundary_loops, check_closed_surface, orient_triangles_2d,
+                       validate_mesh)
+
+__all__ = [
+    "Domain", "TetMesh", "boundary_edges", "boundary_loops", "check_closed_surface",
+    "even_odd_inside_2d", "orient_triangles_2d", "prepare_domain", "remesh_2d",
+    "tetrahedralize_surface", "triangulate_outline", "validate_mesh", "winding_number",
+    "winding_number_2d",
+]
