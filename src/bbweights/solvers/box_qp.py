@@ -1,0 +1,255 @@
+"""Our bound-constrained QP solver: a primal-dual active-set (semismooth Newton) method.
+
+Solves, for each column ``f_j`` of ``F (n, m)`` with one shared matrix ``H``::
+
+    minimize    1/2 x' H x + f_j' x
+    subject to  lo <= x <= hi
+
+``H`` is sparse symmetric positive definite (a k-harmonic energy restricted to
+the unknown vertices). Each iteration fixes the entries guessed to sit on a
+bound, solves the reduced linear system on the free entries exactly (sparse
+Cholesky), and moves entries between the sets where the solution leaves the
+box or a multiplier has the wrong sign. The set tests are scale-free: an
+entry leaves the box when it is more than ``tol_x`` outside, a multiplier is
+wrong when the gradient divided by ``H``'s diagonal (a change of ``x``) is
+more than ``tol_x`` of the wrong sign. The method stops as soon as a
+certified bound on the energy's distance to the optimum (a duality gap built
+from the iterate's gradient, :meth:`BoxQP.duality_gap`) is below ``gap_tol``
+times the energy, or at a fixed point of the sets; the answer is then clipped
+to the box and its scale-free KKT residual
+(:func:`~bbweights.solvers.result.box_kkt_residual`) reported beside the gap.
+
+Active-set methods can cycle on matrices that are not M-matrices (the
+biharmonic energy is not). A repeated active set or the iteration cap sends
+that column to the reference interior-point backend (Clarabel), whose
+solution seeds a second active-set pass; the result records which columns
+needed it.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from .linalg import factorize
+from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
+
+Progress = Callable[[int, int, str], None]
+
+
+@dataclass(frozen=True)
+class BoxQPOptions:
+    """Options of :class:`BoxQP`.
+
+    Attributes
+    ----------
+    max_iter : int
+        Active-set iterations per column before the fallback takes over.
+    tol_x : float
+        Tolerance of the set tests, in units of ``x`` (see module docstring).
+    gap_tol : float
+        A column is solved when its certified duality gap (see
+        :meth:`BoxQP.duality_gap`) is at most this times its energy
+        ``|objective + offset|``: the energy is then within that relative
+        distance of the optimum.
+    kkt_tol : float
+        A column whose active sets stop changing also counts as solved when its
+        scale-free KKT residual is at most this.
+    fallback : str or None
+        Reference backend for columns that cycle ("clarabel", "osqp") or None
+        to report them as not converged.
+    linear_solver : str
+        Factorization backend ("cholmod" or "superlu").
+    """
+
+    max_iter: int = 100
+    tol_x: float = 1e-10
+    gap_tol: float = 1e-8
+    kkt_tol: float = 1e-9
+    fallback: str | None = "clarabel"
+    linear_solver: str = "cholmod"
+
+
+def _as_columns(a, shape) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1:
+        a = a[:, None]
+    return np.broadcast_to(a, shape)
+
+
+class BoxQP:
+    """Precomputed bound-constrained QP ``min 1/2 x'Hx + f'x, lo <= x <= hi`` for many ``f``.
+
+    Parameters
+    ----------
+    H : (n, n) sparse
+        Symmetric positive definite matrix.
+    options : BoxQPOptions or None
+        None means the defaults.
+
+    Examples
+    --------
+    >>> import scipy.sparse as sp
+    >>> H = sp.csr_matrix([[2.0, -1.0], [-1.0, 2.0]])
+    >>> r = BoxQP(H).solve(np.array([[-4.0], [1.0]]), lo=0.0, hi=1.0)
+    >>> r.status.value, r.x.ravel().round(6).tolist()
+    ('solved', [1.0, 0.0])
+    """
+
+    def __init__(self, H: sp.spmatrix, options: BoxQPOptions | None = None):
+        self.H = sp.csr_matrix(H)
+        self.n = self.H.shape[0]
+        self.options = options or BoxQPOptions()
+        self.diagonal = self.H.diagonal()
+        if np.any(self.diagonal <= 0):
+            raise ValueError("H must have a positive diagonal (it must be positive definite)")
+        self._factor = None
+        self._absH = abs(self.H)
+
+    def unconstrained(self, F: np.ndarray) -> np.ndarray:
+        """(n, m) minimizers of ``1/2 x'Hx + f'x`` without bounds, one factorization for all columns."""
+        if self._factor is None:
+            self._factor = factorize(self.H, backend=self.options.linear_solver)
+        return self._factor.solve(-np.asarray(F, dtype=float))
+
+    # ---------------------------------------------------------------- one column
+    def duality_gap(self, f, lo, hi, x) -> tuple[np.ndarray, float, float]:
+        """Clipped iterate, its objective, and a certified upper bound on its distance to the optimum.
+
+        From the gradient ``g = H x + f`` of any iterate, the multipliers of
+        correctly signed active bounds form a dual point; the remainder
+        ``delta`` of ``g`` (free entries, wrong signs) is absorbed exactly,
+        at the price of one solve with ``H``::
+
+            d = -1/2 x'Hx + x'delta - 1/2 delta' H^-1 delta + lam'lo - mu'hi  <=  p*
+
+        so ``p(clip(x)) - d`` bounds ``p(clip(x)) - p*`` from above.
+        """
+        g = self.H @ x + f
+        lam = np.where((x <= lo) & (g >= 0), g, 0.0)
+        mu = np.where((x >= hi) & (g <= 0), -g, 0.0)
+        delta = g - lam + mu
+        if self._factor is None:
+            self._factor = factorize(self.H, backend=self.options.linear_solver)
+        dual = (-0.5 * (x @ (self.H @ x)) + x @ delta - 0.5 * delta @ self._factor.solve(delta)
+                + lam[np.isfinite(lo)] @ lo[np.isfinite(lo)] - mu[np.isfinite(hi)] @ hi[np.isfinite(hi)])
+        xc = np.clip(x, lo, hi)
+        primal = 0.5 * (xc @ (self.H @ xc)) + f @ xc
+        return xc, primal, max(primal - dual, 0.0)
+
+    def _active_set_column(self, f, lo, hi, x0, offset):
+        """PDAS on one column; returns (x unclipped, iterations, converged, relative gap)."""
+        H, d, o = self.H, self.diagonal, self.options
+        tol = o.tol_x * max(1.0, float(np.max(hi - lo)))
+        at_lo, at_hi = x0 <= lo, x0 >= hi
+        seen = set()
+        x, gap = x0, np.inf
+        for it in range(1, o.max_iter + 1):
+            free = ~(at_lo | at_hi)
+            x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
+            if free.any():
+                Hf = H[free]
+                rhs = -(f[free] + Hf[:, ~free] @ x[~free])
+                x[free] = factorize(Hf[:, free], backend=o.linear_solver).solve(rhs)
+            # Stop once the certified gap is small relative to the energy: the last iterations of an
+            # active-set method only move entries whose values and multipliers are both near zero.
+            _, primal, gap_abs = self.duality_gap(f, lo, hi, x)
+            with np.errstate(over="ignore"):
+                gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny) if gap_abs > 0 else 0.0
+            if gap <= o.gap_tol:
+                return x, it, True, gap
+            g = (H @ x + f) / d
+            new_lo = (free & (x < lo - tol)) | (at_lo & (g > -tol))
+            new_hi = (free & (x > hi + tol)) | (at_hi & (g < tol))
+            if np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi):
+                return x, it, True, gap
+            key = (np.packbits(new_lo).tobytes(), np.packbits(new_hi).tobytes())
+            if key in seen:
+                return x, it, False, gap
+            seen.add(key)
+            at_lo, at_hi = new_lo, new_hi
+        return x, o.max_iter, False, gap
+
+    # ---------------------------------------------------------------- public
+    def solve(self, F: np.ndarray, lo=0.0, hi=1.0, x0: np.ndarray | None = None,
+              offset: np.ndarray | float = 0.0, progress: Progress | None = None) -> QPResult:
+        """Solve for every column of ``F``.
+
+        Parameters
+        ----------
+        F : (n, m) or (n,) float
+            Linear terms, one problem per column.
+        lo, hi : float, (n,) or (n, m) float
+            Bounds (``lo <= hi``).
+        x0 : (n, m) float or None
+            Warm start: its entries on or outside a bound give the initial
+            active sets. None starts from the unconstrained minimizer.
+        offset : float or (m,) float
+            Constant added to each column's objective (the energy of the fixed
+            values); the stopping test's gap is relative to ``objective + offset``.
+        progress : callable(done, total, message) or None
+            Called after each column.
+
+        Returns
+        -------
+        QPResult
+            ``x`` clipped to the bounds; ``status`` SOLVED only if every column
+            passed the KKT test.
+        """
+        t0 = time.perf_counter()
+        F2 = np.asarray(F, dtype=float).reshape(self.n, -1)
+        m = F2.shape[1]
+        LO, HI = _as_columns(lo, F2.shape), _as_columns(hi, F2.shape)
+        if np.any(LO > HI):
+            from ..errors import InfeasibleError
+
+            raise InfeasibleError("bounds: some lower bound exceeds its upper bound")
+        X0 = self.unconstrained(F2) if x0 is None else np.asarray(x0, dtype=float).reshape(self.n, m)
+        offsets = np.broadcast_to(np.asarray(offset, dtype=float), (m,))
+        gaps = np.full(m, np.inf)
+        X = np.empty_like(F2)
+        iters = np.zeros(m, dtype=np.int64)
+        fallbacks = np.zeros(m, dtype=bool)
+        nfac = 1 if x0 is None else 0
+        ok = np.zeros(m, dtype=bool)
+        for j in range(m):
+            f, lo_j, hi_j = F2[:, j], LO[:, j], HI[:, j]
+            x, it, conv, gap = self._active_set_column(f, lo_j, hi_j, X0[:, j], offsets[j])
+            iters[j] += it
+            nfac += it
+            if not conv and self.options.fallback:
+                from .reference import solve_qp
+
+                ref = solve_qp(self.H, f, lo=lo_j, hi=hi_j, backend=self.options.fallback)
+                x, it, conv, gap = self._active_set_column(f, lo_j, hi_j, ref.x[:, 0], offsets[j])
+                iters[j] += it + int(ref.iterations[0])
+                nfac += it + int(ref.iterations[0])
+                fallbacks[j] = True
+            X[:, j] = x
+            gaps[j] = gap
+            ok[j] = conv
+            if progress is not None:
+                progress(j + 1, m, f"column {j + 1}/{m}: {it} iterations")
+        violation = float(max(np.max(LO - X, initial=0.0), np.max(X - HI, initial=0.0)))
+        X = np.clip(X, LO, HI) + 0.0  # + 0.0 turns -0.0 into 0.0
+        kkt = box_kkt_residual(self.H, F2, X, LO, HI, absH=self._absH)
+        ok &= (kkt <= self.options.kkt_tol) | (gaps <= self.options.gap_tol)
+        status = QPStatus.SOLVED if ok.all() else QPStatus.MAX_ITERATIONS
+        bad = np.flatnonzero(~ok)
+        message = ("all columns met the optimality test" if ok.all() else
+                   f"columns {bad.tolist()} did not converge (relative duality gap {gaps[bad].max():.3g}, "
+                   f"tolerance {self.options.gap_tol:.3g}; KKT residual {kkt[bad].max():.3g})")
+        return QPResult(x=X, status=status, message=message, solver="pdas", iterations=iters,
+                        factorizations=nfac, objective=quadratic_objective(self.H, F2, X),
+                        max_violation=violation, kkt_residual=kkt, seconds=time.perf_counter() - t0,
+                        fallbacks=fallbacks, duality_gap=gaps)
+
+
+def solve_box_qp(H: sp.spmatrix, F: np.ndarray, lo=0.0, hi=1.0, x0: np.ndarray | None = None,
+                 options: BoxQPOptions | None = None, offset: np.ndarray | float = 0.0,
+                 progress: Progress | None = None) -> QPResult:
+    """One-shot :meth:`BoxQP.solve`; see :class:`BoxQP`."""
+    return BoxQP(H, options).solve(F, lo=lo, hi=hi, x0=x0, offset=offset, progress=progress)

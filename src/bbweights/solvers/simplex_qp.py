@@ -1,0 +1,166 @@
+"""Coupled QP over the probability simplex: bounded weights with partition of unity.
+
+Solves, for ``F (n, m)`` and one shared SPD matrix ``H (n, n)``::
+
+    minimize    sum_j 1/2 x_j' H x_j + f_j' x_j
+    subject to  X >= 0,   X 1 = 1          (each row of X sums to one)
+
+(``X <= 1`` follows from the two.) A primal-dual active-set method fixes the
+entries guessed to be zero; the remaining equality-constrained problem
+couples the columns only through the row multipliers ``lam (n,)``::
+
+    H_j x_j + f_j + lam = 0   on the free entries of column j,
+    sum_j x_j = 1.
+
+Eliminating ``x`` leaves ``S lam = r`` with ``S = sum_j E_j H_jj^{-1} E_j'``
+(symmetric positive definite while every row keeps a free entry), solved by
+conjugate gradients: each product costs one back-substitution per column with
+that column's Cholesky factor. ``D^{-1/2} H D^{-1/2}``, where ``D`` counts
+the free entries of each row, preconditions it: it is ``S^{-1}`` exactly when
+no entry is fixed.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from .box_qp import Progress
+from .linalg import factorize
+from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
+
+
+def _schur_solve(H, factors, free, F, lam0, D, rtol, maxiter):
+    """PCG on ``S lam = r``; returns (lam, X, cg_iterations)."""
+    n, m = F.shape
+
+    def apply_inv(R):  # X = blockdiag(H_jj^{-1}) R, zero on fixed entries
+        X = np.zeros((n, m))
+        for j in range(m):
+            if factors[j] is not None:
+                X[free[:, j], j] = factors[j].solve(R[free[:, j], j])
+        return X
+
+    def S(lam):
+        return apply_inv(np.repeat(lam[:, None], m, axis=1)).sum(axis=1)
+
+    Di = 1.0 / D
+
+    def precond(r):
+        # sum_j P_j H P_j applied to r / D, divided by D again (see module docstring)
+        Y = np.where(free, (Di * r)[:, None], 0.0)
+        return Di * np.where(free, H @ Y, 0.0).sum(axis=1)
+
+    XF = apply_inv(F)
+    rhs = -1.0 - XF.sum(axis=1)
+    lam = lam0.copy()
+    r = rhs - S(lam)
+    z = precond(r)
+    p = z.copy()
+    rz = r @ z
+    norm_rhs = max(np.linalg.norm(rhs), 1e-300)
+    it = 0
+    while np.linalg.norm(r) > rtol * norm_rhs and it < maxiter:
+        Sp = S(p)
+        alpha = rz / (p @ Sp)
+        lam += alpha * p
+        r -= alpha * Sp
+        z = precond(r)
+        rz_new = r @ z
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+        it += 1
+    X = -(XF + apply_inv(np.repeat(lam[:, None], m, axis=1)))
+    return lam, X, it
+
+
+def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 100,
+                     tol_x: float = 1e-9, kkt_tol: float = 1e-8, cg_rtol: float = 1e-13,
+                     linear_solver: str = "cholmod", progress: Progress | None = None) -> QPResult:
+    """Solve the coupled partition-of-unity QP (see module docstring).
+
+    Parameters
+    ----------
+    H : (n, n) sparse
+        Symmetric positive definite.
+    F : (n, m) float
+        Linear terms, one column per handle.
+    x0 : (n, m) float or None
+        Warm start; its zero (or negative) entries are the initial fixed set.
+        None starts from the per-column unconstrained solutions, normalized.
+    max_iter : int
+        Active-set iterations before giving up.
+    tol_x, kkt_tol : float
+        Set-test tolerance (in units of x) and required scale-free KKT residual.
+    cg_rtol : float
+        Relative residual of the inner conjugate-gradient solves.
+    linear_solver : str
+        Factorization backend.
+    progress : callable(done, total, message) or None
+        Called after each active-set iteration (total is ``max_iter``).
+
+    Returns
+    -------
+    QPResult
+        ``x (n, m)`` with ``x >= 0`` and rows summing to one exactly (the last
+        rounding is removed by dividing by the row sums); ``iterations`` holds
+        the active-set iteration count in every column.
+    """
+    t0 = time.perf_counter()
+    H = sp.csr_matrix(H)
+    F = np.asarray(F, dtype=float)
+    n, m = F.shape
+    d = H.diagonal()
+    if x0 is None:
+        X0 = factorize(H, backend=linear_solver).solve(-F)
+        X0 = np.clip(X0, 0, None)
+        X0 /= np.maximum(X0.sum(axis=1, keepdims=True), 1e-300)
+    else:
+        X0 = np.asarray(x0, dtype=float)
+    fixed = X0 <= 0
+    # Every row needs a free entry: keep the largest one.
+    fixed[np.arange(n), np.argmax(X0, axis=1)] = False
+    lam = np.zeros(n)
+    nfac = 0
+    seen = set()
+    converged = False
+    X = X0
+    for it in range(1, max_iter + 1):
+        free = ~fixed
+        factors = []
+        for j in range(m):
+            fj = free[:, j]
+            factors.append(factorize(H[fj][:, fj], backend=linear_solver) if fj.any() else None)
+            nfac += int(fj.any())
+        lam, X, _ = _schur_solve(H, factors, free, F, lam, free.sum(axis=1).astype(float), cg_rtol, 10 * n)
+        G = (H @ X + F + lam[:, None]) / d[:, None]
+        new_fixed = (free & (X < -tol_x)) | (fixed & (G > -tol_x))
+        # A row may not lose all its free entries; keep the one whose multiplier is most negative.
+        full = new_fixed.all(axis=1)
+        if full.any():
+            rows = np.flatnonzero(full)
+            new_fixed[rows, np.argmin(np.where(fixed[rows], G[rows], X[rows]), axis=1)] = False
+        if progress is not None:
+            progress(it, max_iter, f"{int((new_fixed != fixed).sum())} changes")
+        if np.array_equal(new_fixed, fixed):
+            converged = True
+            break
+        key = np.packbits(new_fixed).tobytes()
+        if key in seen:
+            break
+        seen.add(key)
+        fixed = new_fixed
+    violation = float(max(np.max(-X, initial=0.0), np.abs(X.sum(axis=1) - 1).max(initial=0.0)))
+    X = np.clip(X, 0.0, None)
+    X /= X.sum(axis=1, keepdims=True)
+    kkt = box_kkt_residual(H, F, X, 0.0, np.inf, multiplier_offset=np.repeat(lam[:, None], m, axis=1))
+    ok = converged and bool(np.all(kkt <= kkt_tol))
+    status = QPStatus.SOLVED if ok else QPStatus.MAX_ITERATIONS
+    message = ("the KKT test holds" if ok else
+               f"stopped after {it} active-set iterations (KKT residual {kkt.max():.3g}, "
+               f"tolerance {kkt_tol:.3g}{', the active set cycled' if not converged and it < max_iter else ''})")
+    return QPResult(x=X, status=status, message=message, solver="pdas-simplex",
+                    iterations=np.full(m, it), factorizations=nfac, objective=quadratic_objective(H, F, X),
+                    max_violation=violation, kkt_residual=kkt, seconds=time.perf_counter() - t0,
+                    fallbacks=np.zeros(m, bool))

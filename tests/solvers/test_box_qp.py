@@ -1,0 +1,159 @@
+"""Our active-set box-QP solver against generic solvers, on small random and degenerate problems."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from bbweights.solvers.box_qp import BoxQP, BoxQPOptions, solve_box_qp
+from bbweights.solvers.reference import solve_qp
+from bbweights.solvers.result import QPStatus, box_kkt_residual
+from bbweights.errors import InfeasibleError
+
+
+def grid_biharmonic(nx: int, ny: int, shift: float = 0.0) -> sp.csr_matrix:
+    """(L' L + shift I) for a 5-point grid Laplacian: SPD, not an M-matrix, like the BBW energy."""
+    def lap1(n):
+        return sp.diags([-np.ones(n - 1), 2 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1])
+    L = sp.kron(lap1(nx), sp.identity(ny)) + sp.kron(sp.identity(nx), lap1(ny))
+    return sp.csr_matrix(L @ L + shift * sp.identity(nx * ny))
+
+
+def random_problem(seed: int, nx: int = 9, ny: int = 7, m: int = 3):
+    rng = np.random.default_rng(seed)
+    H = grid_biharmonic(nx, ny, shift=rng.uniform(1e-3, 1e-1))
+    F = rng.normal(size=(nx * ny, m)) * rng.uniform(0.1, 3.0, size=m)
+    return H, F
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_random_problems_match_clarabel(seed):
+    H, F = random_problem(seed)
+    res = solve_box_qp(H, F, 0.0, 1.0)
+    assert res.status is QPStatus.SOLVED and res.success
+    assert res.x.min() >= 0.0 and res.x.max() <= 1.0
+    assert np.all(res.duality_gap <= 1e-8)
+    for j in range(F.shape[1]):
+        ref = solve_qp(H, F[:, j], lo=0.0, hi=1.0, backend="clarabel", tol=1e-10)
+        assert ref.success
+        # Ours is exact on its active set: never worse than the interior-point answer.
+        assert res.objective[j] <= ref.objective[0] + 1e-8 * abs(ref.objective[0])
+        assert res.objective[j] >= ref.objective[0] - 1e-6 * abs(ref.objective[0])
+        assert np.abs(res.x[:, j] - ref.x[:, 0]).max() < 1e-4
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_problems_match_osqp(seed):
+    H, F = random_problem(100 + seed, m=1)
+    res = solve_box_qp(H, F)
+    ref = solve_qp(H, F[:, 0], lo=0.0, hi=1.0, backend="osqp", tol=1e-10)
+    assert ref.success
+    assert res.objective[0] == pytest.approx(ref.objective[0], rel=1e-6)
+
+
+def test_general_bounds_per_entry_and_column():
+    H, F = random_problem(7, m=2)
+    rng = np.random.default_rng(3)
+    lo = rng.uniform(-1.0, 0.0, size=(H.shape[0], 2))
+    hi = lo + rng.uniform(0.1, 2.0, size=lo.shape)
+    res = solve_box_qp(H, F * 10, lo, hi)
+    assert res.success
+    assert np.all(res.x >= lo) and np.all(res.x <= hi)
+    for j in range(2):
+        ref = solve_qp(H, 10 * F[:, j], lo=lo[:, j], hi=hi[:, j])
+        assert res.objective[j] == pytest.approx(ref.objective[0], rel=1e-7)
+
+
+def test_solution_on_the_upper_bound_almost_everywhere():
+    # A strong pull upwards: the answer is 1 nearly everywhere (a handle owning the whole shape).
+    H = grid_biharmonic(8, 8, 1e-2)
+    F = -np.ones((64, 1)) * 50.0
+    res = solve_box_qp(H, F)
+    ref = solve_qp(H, F[:, 0], lo=0.0, hi=1.0)
+    assert res.success
+    assert (res.x == 1.0).mean() > 0.9
+    assert res.objective[0] == pytest.approx(ref.objective[0], rel=1e-8)
+
+
+def test_inactive_bounds_give_the_unconstrained_solution():
+    H = grid_biharmonic(6, 6, 1.0)
+    x_true = np.linspace(0.2, 0.8, 36)
+    F = -(H @ x_true)[:, None]
+    res = solve_box_qp(H, F)
+    assert res.success and res.iterations[0] == 1
+    np.testing.assert_allclose(res.x[:, 0], x_true, atol=1e-12)
+
+
+def test_nearly_identical_columns_and_single_column_vector():
+    H, F = random_problem(11, m=1)
+    F2 = np.hstack([F, F * (1 + 1e-12)])
+    res = solve_box_qp(H, F2)
+    assert res.success
+    np.testing.assert_allclose(res.x[:, 0], res.x[:, 1], atol=1e-9)
+    res1 = solve_box_qp(H, F[:, 0])
+    assert res1.x.shape == (H.shape[0], 1)
+
+
+def test_warm_start_reaches_the_same_answer_in_fewer_iterations():
+    H, F = random_problem(5, m=2)
+    cold = solve_box_qp(H, F)
+    warm = solve_box_qp(H, F, x0=cold.x)
+    assert warm.success
+    assert np.all(warm.iterations <= cold.iterations)
+    np.testing.assert_allclose(warm.objective, cold.objective, rtol=1e-10)
+
+
+def test_cycling_or_cap_falls_back_to_the_reference_backend():
+    H, F = random_problem(2, m=1)
+    res = BoxQP(H, BoxQPOptions(max_iter=1)).solve(F)
+    assert res.fallbacks[0]
+    ref = solve_qp(H, F[:, 0], lo=0.0, hi=1.0)
+    # After the fallback the active-set polish still runs, with the same cap: it may or may not converge,
+    # but it must say so honestly.
+    if res.success:
+        assert res.objective[0] == pytest.approx(ref.objective[0], rel=1e-7)
+    else:
+        assert res.status is QPStatus.MAX_ITERATIONS and "did not converge" in res.message
+
+
+def test_no_fallback_reports_non_convergence():
+    H, F = random_problem(4, m=1)
+    res = BoxQP(H, BoxQPOptions(max_iter=1, fallback=None)).solve(F)
+    if res.iterations[0] == 1 and not res.success:
+        assert res.status is QPStatus.MAX_ITERATIONS
+        assert not res.fallbacks[0]
+    assert np.all(res.x >= 0) and np.all(res.x <= 1)  # bounds hold even when not converged
+
+
+def test_superlu_backend_agrees_with_cholmod():
+    H, F = random_problem(9)
+    a = solve_box_qp(H, F)
+    b = solve_box_qp(H, F, options=BoxQPOptions(linear_solver="superlu"))
+    np.testing.assert_allclose(a.objective, b.objective, rtol=1e-10)
+
+
+def test_crossed_bounds_are_infeasible():
+    H, F = random_problem(1, m=1)
+    with pytest.raises(InfeasibleError):
+        solve_box_qp(H, F, lo=1.0, hi=0.0)
+
+
+def test_kkt_residual_is_scale_free_and_detects_wrong_multipliers():
+    H, F = random_problem(3, m=1)
+    x = solve_box_qp(H, F).x
+    r = box_kkt_residual(H, F, x, 0.0, 1.0)[0]
+    assert r == pytest.approx(box_kkt_residual(1e6 * H, 1e6 * F, x, 0.0, 1.0)[0], rel=1e-9, abs=1e-15)
+    # Moving an entry off its optimum raises the residual well above the tolerance.
+    bad = x.copy()
+    bad[np.argmax((x[:, 0] > 0.1) & (x[:, 0] < 0.9))] += 0.05
+    assert box_kkt_residual(H, F, bad, 0.0, 1.0)[0] > 1e-4
+
+
+def test_result_fields_are_filled():
+    H, F = random_problem(0)
+    res = solve_box_qp(H, F)
+    assert res.solver == "pdas" and res.seconds > 0 and res.factorizations >= 1
+    assert res.iterations.shape == res.objective.shape == res.kkt_residual.shape == (F.shape[1],)
+    assert res.max_violation >= 0
+    ref = solve_qp(H, F[:, 0], lo=0.0, hi=1.0)
+    assert ref.solver == "clarabel" and ref.iterations.shape == (1,) and ref.x.shape == (H.shape[0], 1)

@@ -1,0 +1,47 @@
+"""The coupled partition-of-unity QP against Clarabel on the same problem."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from bbweights.solvers.reference import solve_qp
+from bbweights.solvers.simplex_qp import solve_simplex_qp
+from tests.solvers.test_box_qp import grid_biharmonic
+
+
+def clarabel_coupled(H, F):
+    n, m = F.shape
+    big = sp.block_diag([H] * m, format="csc")
+    A = sp.hstack([sp.identity(n)] * m, format="csc")
+    ref = solve_qp(big, F.T.ravel(), lo=0.0, A_eq=A, b_eq=np.ones(n), tol=1e-11)
+    assert ref.success
+    return ref.x[:, 0].reshape(m, n).T, ref.objective[0]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_coupled_solution_matches_clarabel(seed):
+    rng = np.random.default_rng(seed)
+    H = grid_biharmonic(8, 6, 1e-2)
+    F = rng.normal(size=(48, 4)) * 2
+    res = solve_simplex_qp(H, F)
+    assert res.success
+    X = res.x
+    assert X.min() >= 0.0
+    assert np.abs(X.sum(axis=1) - 1).max() <= 1e-12
+    assert res.max_violation <= 1e-9
+    Xr, obj = clarabel_coupled(H, F)
+    assert res.objective.sum() == pytest.approx(obj, rel=1e-6)
+    assert res.objective.sum() <= obj + 1e-9 * abs(obj)
+    assert np.abs(X - Xr).max() < 1e-4
+
+
+def test_warm_start_and_single_column():
+    H = grid_biharmonic(5, 5, 1e-1)
+    F = np.random.default_rng(0).normal(size=(25, 3))
+    cold = solve_simplex_qp(H, F)
+    warm = solve_simplex_qp(H, F, x0=cold.x)
+    assert warm.success and warm.iterations[0] <= cold.iterations[0]
+    np.testing.assert_allclose(warm.objective.sum(), cold.objective.sum(), rtol=1e-10)
+    one = solve_simplex_qp(H, F[:, :1])
+    np.testing.assert_allclose(one.x, 1.0)  # a single handle owns every vertex
