@@ -179,3 +179,151 @@ class Rig:
 
         write_tgf(path, self.joints, bones=self.bones, cage_edges=self.cage_edges,
                   pseudo_edges=self.pseudo_edges)
+
+
+# ---------------------------------------------------------------------- boundary conditions
+@dataclass(frozen=True)
+class BoundaryConditions:
+    """Known weight values at the vertices that lie on handles.
+
+    Attributes
+    ----------
+    b : (k,) int
+        Constrained vertex indices, sorted ascending.
+    bc : (k, m) float
+        Their weights, one column per handle in libigl's order; rows sum to one.
+    handle_vertices : list of (h_i,) int arrays
+        For each handle column, the vertices that lie on that handle itself
+        (the point's vertex; the vertices along a bone). Used for checks.
+    """
+
+    b: np.ndarray
+    bc: np.ndarray
+    handle_vertices: list
+
+
+def _joints_in(V: np.ndarray, rig: Rig) -> np.ndarray:
+    """The rig's joints in the domain's dimension (a 2-D domain drops a constant z)."""
+    d = V.shape[1]
+    C = rig.joints
+    if C.shape[1] == d:
+        return C
+    if d == 2 and C.shape[1] == 3:
+        return C[:, :2]
+    raise RigError(f"the rig is {C.shape[1]}-D but the mesh is {d}-D")
+
+
+def boundary_conditions(V: np.ndarray, rig: Rig, tol: float = 1e-6) -> BoundaryConditions:
+    """Boundary conditions of the rig's handles on a mesh whose vertices embed them.
+
+    Point handles constrain their vertex (1 for the handle, 0 for the others);
+    every vertex along a bone gets 1 for the bone; vertices along a cage edge
+    or on a cage face get linear (barycentric) values of its point handles.
+    A vertex on several bones (a shared joint) is split evenly, as libigl does.
+
+    Parameters
+    ----------
+    V : (n, d) float
+        Domain vertices (d = 2 or 3).
+    rig : Rig
+        The handles; a 3-column rig on a 2-D mesh uses its first two columns.
+    tol : float
+        Distance, relative to the mesh's bounding-box diagonal, within which a
+        vertex counts as lying on a handle.
+
+    Returns
+    -------
+    BoundaryConditions
+
+    Raises
+    ------
+    RigError
+        A point handle farther than ``tol`` from every vertex (the message gives
+        the distance), a bone with no vertex on it, two handles on one vertex.
+
+    Examples
+    --------
+    >>> V = np.array([[0., 0], [1, 0], [2, 0], [1, 1]])
+    >>> bcs = boundary_conditions(V, Rig(joints=[[0, 0], [2, 0]]))
+    >>> bcs.b.tolist(), bcs.bc.tolist()
+    ([0, 2], [[1.0, 0.0], [0.0, 1.0]])
+    """
+    from .geometry import bounding_box_diagonal, point_segment_distance, point_triangle_barycentric
+
+    V = np.asarray(V, dtype=float)
+    C = _joints_in(V, rig)
+    scale = max(bounding_box_diagonal(np.vstack([V, C])), np.finfo(float).tiny)
+    eps = tol * scale
+    P, BE = rig.point_handles, rig.bones
+    p, m = len(P), rig.n_handles
+    column_of_joint = np.full(len(C), -1)
+    column_of_joint[P] = np.arange(p)
+
+    rows, cols, vals = [], [], []
+    handle_vertices: list = []
+    owner = np.full(len(V), -1)  # which point handle / bone claimed a vertex first (collision check)
+
+    def claim(verts: np.ndarray, handle: int, what: str) -> None:
+        clash = verts[(owner[verts] >= 0) & (owner[verts] != handle)]
+        if len(clash):
+            other = int(owner[clash[0]])
+            raise RigError(f"two handles share mesh vertex {int(clash[0])}: {names[other]} and {what}")
+        owner[verts] = handle
+
+    names = rig.handle_names()
+    # Point handles: the nearest vertex, which must be within tolerance.
+    for col, j in enumerate(P):
+        d = np.linalg.norm(V - C[j], axis=1)
+        v = int(np.argmin(d))
+        if d[v] > eps:
+            raise RigError(
+                f"point handle {col} (joint {int(j)} at {np.array2string(C[j], precision=6)}) is not on a mesh "
+                f"vertex: the nearest vertex {v} is {d[v]:.6g} away ({100 * d[v] / scale:.3g}% of the shape's size); "
+                "mesh the shape with the handles embedded")
+        claim(np.array([v]), col, names[col])
+        rows.append([v]); cols.append([col]); vals.append([1.0])
+        handle_vertices.append(np.array([v]))
+    # Bones: every vertex on the segment; shared joints are claimed by several bones.
+    on_bones = np.zeros(len(V), dtype=np.int64)
+    for e, (a, c) in enumerate(BE):
+        d, t = point_segment_distance(V, C[a], C[c])
+        verts = np.flatnonzero(d <= eps)
+        if len(verts) == 0:
+            raise RigError(f"{names[p + e]} has no mesh vertex on it: it lies outside the shape or is not embedded")
+        # Vertices at the bone's ends may be shared with the bones meeting there.
+        near_end = np.minimum(np.linalg.norm(V[verts] - C[a], axis=1), np.linalg.norm(V[verts] - C[c], axis=1))
+        interior = verts[near_end > eps]
+        claim(interior, p + e, names[p + e])
+        on_bones[verts] += 1
+        rows.append(verts); cols.append(np.full(len(verts), p + e)); vals.append(np.ones(len(verts)))
+        handle_vertices.append(verts)
+    point_vertex = np.concatenate(handle_vertices[:p]) if p else np.zeros(0, int)
+    if np.any(on_bones[point_vertex] > 0):
+        v = int(point_vertex[on_bones[point_vertex] > 0][0])
+        raise RigError(f"two handles share mesh vertex {v}: a point handle lies on a bone")
+    # Cage edges: linear interpolation of the two point handles' columns.
+    for (a, c) in rig.cage_edges:
+        d, t = point_segment_distance(V, C[a], C[c])
+        verts = np.flatnonzero(d <= eps)
+        rows += [verts, verts]
+        cols += [np.full(len(verts), column_of_joint[a]), np.full(len(verts), column_of_joint[c])]
+        vals += [1 - t[verts], t[verts]]
+    # Cage faces (3-D): barycentric interpolation of the three corners.
+    for face in rig.cage_faces:
+        if V.shape[1] != 3:
+            raise RigError("cage faces need a 3-D mesh")
+        d, bary = point_triangle_barycentric(V, *C[face])
+        verts = np.flatnonzero(d <= eps)
+        for k in range(3):
+            rows.append(verts); cols.append(np.full(len(verts), column_of_joint[face[k]])); vals.append(bary[verts, k])
+
+    r = np.concatenate(rows).astype(np.int64)
+    c_ = np.concatenate(cols).astype(np.int64)
+    v_ = np.concatenate(vals)
+    b = np.unique(r)
+    local = np.searchsorted(b, r)
+    bc = np.zeros((len(b), m))
+    # A value written twice (a cage corner reached from two edges) is the same value: keep it once.
+    np.maximum.at(bc, (local, c_), v_)
+    bc /= bc.sum(axis=1, keepdims=True)
+    return BoundaryConditions(b=b, bc=bc, handle_vertices=handle_vertices)

@@ -1,0 +1,153 @@
+"""Bounded biharmonic weights (Jacobson, Baran, Popovic, Sorkine 2011)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import ConvergenceError, InputError, SolverError
+from ..solvers.box_qp import BoxQP, BoxQPOptions, Progress
+from ..solvers.reference import solve_qp
+from ..solvers.simplex_qp import solve_simplex_qp
+from .problem import WeightProblem
+from .result import WeightsResult
+
+SOLVERS = ("pdas", "clarabel", "osqp")
+
+
+def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, *, k: int = 2,
+                               partition_of_unity: bool = False, normalize: bool = True,
+                               warm_start: np.ndarray | None = None, solver: str = "pdas",
+                               options: BoxQPOptions | None = None, problem: WeightProblem | None = None,
+                               progress: Progress | None = None) -> WeightsResult:
+    """Bounded k-harmonic weights: ``min 1/2 w_j' Q_k w_j`` with handle values and ``0 <= w <= 1``.
+
+    Without ``partition_of_unity`` each handle is solved on its own and the
+    rows are divided by their sums afterwards (``normalize``). With it, one
+    coupled problem is solved with ``sum_j w_j = 1`` as a constraint, so no
+    normalization is needed (or applied).
+
+    Parameters
+    ----------
+    V : (n, d) float
+        Mesh vertices.
+    T : (t, d+1) int
+        Triangles (d = 2) or tetrahedra (d = 3).
+    b : (k,) int
+        Vertices on handles.
+    bc : (k, m) float
+        Their weights, one column per handle (rows summing to one).
+    k : int
+        Order of the energy (2: biharmonic, 3: triharmonic).
+    partition_of_unity : bool
+        Solve the coupled problem with ``sum_j w_j = 1`` as a constraint.
+    normalize : bool
+        Divide the per-handle solutions' rows by their sums (ignored with
+        ``partition_of_unity``, whose rows already sum to one).
+    warm_start : (n, m) float or None
+        Previous weights on the same mesh, e.g. from an edited rig; the active
+        sets start from its zero and one entries. None starts from the
+        unconstrained solution.
+    solver : {"pdas", "clarabel", "osqp"}
+        ``"pdas"`` is our active-set solver; the others are generic reference
+        backends (slow, for checking).
+    options : BoxQPOptions or None
+        Options of the active-set solver.
+    problem : WeightProblem or None
+        A problem already assembled for these inputs.
+    progress : callable(done, total, message) or None
+        Called as the handles are solved.
+
+    Returns
+    -------
+    WeightsResult
+        ``raw`` holds the per-handle solutions, exactly within [0, 1];
+        ``weights`` the normalized ones; ``solver`` the QP result.
+
+    Raises
+    ------
+    ConvergenceError
+        When a handle's solve does not meet the KKT test (the exception's
+        ``result`` holds the solver result); no weights are returned then.
+    InputError
+        For an unknown solver or a warm start of the wrong shape.
+
+    Examples
+    --------
+    >>> V = np.array([[0., 0], [1, 0], [2, 0], [0, 1], [1, 1], [2, 1]])
+    >>> T = np.array([[0, 1, 4], [0, 4, 3], [1, 2, 5], [1, 5, 4]])
+    >>> r = bounded_biharmonic_weights(V, T, [0, 2], [[1, 0], [0, 1]])
+    >>> bool(r.raw.min() >= 0 and r.raw.max() <= 1), np.allclose(r.weights.sum(axis=1), 1)
+    (True, True)
+    """
+    t0 = time.perf_counter()
+    if solver not in SOLVERS:
+        raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    P = problem or WeightProblem.build(V, T, b, bc, k=k)
+    X0 = None
+    if warm_start is not None:
+        W0 = np.asarray(warm_start, dtype=float)
+        if W0.shape != (P.n, P.m):
+            raise InputError(f"warm_start must have shape {(P.n, P.m)}, got {W0.shape}")
+        X0 = W0[P.free]
+    if partition_of_unity:
+        if solver == "pdas":
+            res = solve_simplex_qp(P.H, P.F, x0=X0, progress=progress)
+        else:
+            res = _coupled_reference(P, solver)
+    elif solver == "pdas":
+        res = BoxQP(P.H, options).solve(P.F, lo=0.0, hi=1.0, x0=X0, offset=P.fixed_energy, progress=progress)
+    else:
+        res = _per_column_reference(P, solver, progress)
+    if not res.success:
+        raise ConvergenceError(f"bounded biharmonic weights did not converge: {res.message}", result=res)
+    raw = P.assemble(res.x)
+    if partition_of_unity or not normalize:
+        W = raw
+    else:
+        sums = raw.sum(axis=1, keepdims=True)
+        if np.any(sums <= 0):
+            v = int(np.flatnonzero(sums.ravel() <= 0)[0])
+            raise SolverError(f"vertex {v} has zero weight for every handle; it cannot be normalized", result=res)
+        W = raw / sums
+    return WeightsResult(weights=W, raw=raw, method="bbw", energy=P.energy(raw),
+                         seconds=time.perf_counter() - t0, solver=res,
+                         info={"partition_of_unity": partition_of_unity, "k": P.k})
+
+
+def _per_column_reference(P: WeightProblem, solver: str, progress: Progress | None):
+    """Each column with a generic backend; one QPResult for all."""
+    from dataclasses import replace
+
+    cols = []
+    for j in range(P.m):
+        cols.append(solve_qp(P.H, P.F[:, j], lo=0.0, hi=1.0, backend=solver))
+        if progress is not None:
+            progress(j + 1, P.m, f"column {j + 1}/{P.m}")
+    X = np.clip(np.hstack([c.x for c in cols]), 0.0, 1.0)
+    first = cols[0]
+    ok = all(c.success for c in cols)
+    return replace(first, x=X, status=first.status if ok else next(c.status for c in cols if not c.success),
+                   message=f"{solver}: " + ("solved" if ok else "some columns failed"),
+                   iterations=np.concatenate([c.iterations for c in cols]),
+                   factorizations=sum(c.factorizations for c in cols),
+                   objective=np.concatenate([c.objective for c in cols]),
+                   max_violation=max(c.max_violation for c in cols),
+                   kkt_residual=np.concatenate([c.kkt_residual for c in cols]),
+                   seconds=sum(c.seconds for c in cols), fallbacks=np.zeros(P.m, bool))
+
+
+def _coupled_reference(P: WeightProblem, solver: str):
+    """The coupled partition-of-unity problem as one generic QP over all columns."""
+    import scipy.sparse as sp
+    from dataclasses import replace
+
+    n, m = P.F.shape
+    big = sp.block_diag([P.H] * m, format="csc")
+    A_eq = sp.hstack([sp.identity(n)] * m, format="csc")
+    r = solve_qp(big, P.F.T.ravel(), lo=0.0, hi=1.0, A_eq=A_eq, b_eq=np.ones(n), backend=solver)
+    X = np.clip(r.x[:, 0].reshape(m, n).T, 0.0, 1.0)
+    X /= X.sum(axis=1, keepdims=True)
+    return replace(r, x=X, objective=P.energy(P.assemble(X)) - P.energy(P.assemble(np.zeros_like(X))),
+                   iterations=np.full(m, r.iterations[0]), kkt_residual=np.full(m, np.nan),
+                   fallbacks=np.zeros(m, bool))

@@ -1,0 +1,125 @@
+"""The quadratic problem behind every k-harmonic weight method.
+
+With the energy matrix ``Q (n, n)`` (:func:`bbweights.fem.k_harmonic_energy`)
+and known values ``bc (k, m)`` at the vertices ``b (k,)``, the unknowns are the
+other vertices ``I``; for each handle column ``j``::
+
+    1/2 w' Q w  =  1/2 x' H x + f_j' x + const,   H = Q_II,  f_j = Q_Ib bc_j.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from ..errors import InputError, RigError
+from ..fem import k_harmonic_energy
+
+
+@dataclass(frozen=True)
+class WeightProblem:
+    """Energy and handle constraints of a k-harmonic weight problem.
+
+    Attributes
+    ----------
+    Q : (n, n) sparse
+        k-harmonic energy matrix.
+    b : (k,) int
+        Constrained vertices.
+    bc : (k, m) float
+        Their values.
+    free : (n - k,) int
+        The unknown vertices.
+    H : (n - k, n - k) sparse
+        ``Q`` restricted to the unknowns.
+    F : (n - k, m) float
+        Linear terms ``Q_Ib bc``.
+    k : int
+        Order of the energy.
+    """
+
+    Q: sp.csr_matrix
+    b: np.ndarray
+    bc: np.ndarray
+    free: np.ndarray
+    H: sp.csr_matrix
+    F: np.ndarray
+    k: int
+
+    @classmethod
+    def build(cls, V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, k: int = 2) -> "WeightProblem":
+        """Assemble the problem on mesh ``(V (n, d), T (t, d+1))`` with constraints ``(b, bc)``.
+
+        Raises
+        ------
+        InputError
+            ``b`` and ``bc`` disagree in shape, ``b`` is out of range or repeated.
+        RigError
+            No handle constrains some connected component of the mesh (its
+            weights would be undefined), or no vertex is constrained at all.
+        """
+        V = np.asarray(V, dtype=float)
+        T = np.asarray(T, dtype=np.int64)
+        n = len(V)
+        b = np.asarray(b, dtype=np.int64).ravel()
+        bc = np.asarray(bc, dtype=float)
+        if bc.ndim == 1:
+            bc = bc[:, None]
+        if bc.shape[0] != len(b):
+            raise InputError(f"bc must have one row per entry of b ({len(b)}), got shape {bc.shape}")
+        if len(b) == 0:
+            raise RigError("no mesh vertex is constrained by a handle")
+        if b.min() < 0 or b.max() >= n:
+            raise InputError(f"b refers to vertex {int(b.max() if b.max() >= n else b.min())}, "
+                             f"but the mesh has vertices 0..{n - 1}")
+        if len(np.unique(b)) != len(b):
+            raise InputError("b lists a vertex twice")
+        if not np.all(np.isfinite(bc)):
+            raise InputError("bc holds NaN or infinite values")
+        # Every connected component needs a constrained vertex, else Q_II is singular there.
+        edges = np.concatenate([T[:, [i, j]] for i in range(T.shape[1]) for j in range(i + 1, T.shape[1])])
+        A = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        ncomp, label = connected_components(A, directed=False)
+        if ncomp > 1:
+            has = np.zeros(ncomp, bool)
+            has[label[b]] = True
+            if not has.all():
+                c = int(np.flatnonzero(~has)[0])
+                v = int(np.flatnonzero(label == c)[0])
+                raise RigError(f"the mesh has {ncomp} connected parts and the part containing vertex {v} "
+                               "holds no handle, so its weights are undefined")
+        Q = sp.csr_matrix(k_harmonic_energy(V, T, k=k))
+        mask = np.ones(n, bool)
+        mask[b] = False
+        free = np.flatnonzero(mask)
+        Qf = Q[free]
+        return cls(Q=Q, b=b, bc=bc, free=free, H=sp.csr_matrix(Qf[:, free]), F=Qf[:, b] @ bc, k=k)
+
+    @property
+    def n(self) -> int:
+        """Number of mesh vertices."""
+        return self.Q.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of handle columns."""
+        return self.bc.shape[1]
+
+    def assemble(self, X: np.ndarray) -> np.ndarray:
+        """(n, m) full weights from the unknowns' values ``X (n - k, m)``."""
+        W = np.empty((self.n, self.m))
+        W[self.b] = self.bc
+        W[self.free] = X
+        return W
+
+    @property
+    def fixed_energy(self) -> np.ndarray:
+        """(m,) the constant ``1/2 bc_j' Q_bb bc_j``: energy = reduced objective + this."""
+        Qbb = self.Q[self.b][:, self.b]
+        return 0.5 * np.einsum("ij,ij->j", self.bc, Qbb @ self.bc)
+
+    def energy(self, W: np.ndarray) -> np.ndarray:
+        """(m,) energies ``1/2 w_j' Q w_j`` of the columns of ``W (n, m)``."""
+        return 0.5 * np.einsum("ij,ij->j", W, self.Q @ W)
