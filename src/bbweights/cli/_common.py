@@ -1,0 +1,187 @@
+"""What every subcommand shares: error handling, progress output, option groups."""
+from __future__ import annotations
+
+import functools
+import os
+import re
+import sys
+import time
+import uuid
+import warnings
+from typing import Callable
+
+import click
+
+from ..errors import BBWError
+
+
+class Reporter:
+    """Progress lines on stderr (silenced by ``--quiet``).
+
+    ``stage(text)`` announces a step; ``progress(done, total, message)`` is
+    the callback the solvers take, drawn as an updating line on a terminal and
+    as occasional lines otherwise.
+    """
+
+    def __init__(self, quiet: bool = False):
+        self.quiet = quiet
+        self.t0 = time.perf_counter()
+        self._tty = sys.stderr.isatty()
+        self._last = 0.0
+
+    def _elapsed(self) -> str:
+        return f"{time.perf_counter() - self.t0:6.1f}s"
+
+    def stage(self, text: str) -> None:
+        if not self.quiet:
+            click.echo(f"[{self._elapsed()}] {text}", err=True)
+
+    def progress(self, done: int, total: int, message: str = "") -> None:
+        if self.quiet:
+            return
+        now = time.perf_counter()
+        if self._tty:
+            end = "\n" if done >= total else ""
+            click.echo(f"\r[{self._elapsed()}]   {done}/{total} {message}\033[K{end}", err=True, nl=False)
+        elif done >= total or now - self._last > 2.0:
+            click.echo(f"[{self._elapsed()}]   {done}/{total} {message}", err=True)
+            self._last = now
+
+    def done(self, text: str) -> None:
+        """The closing line, shown even with --quiet (it says where results went)."""
+        click.echo(text)
+
+
+def one_line(text: object) -> str:
+    """``text`` with its line breaks and runs of blanks folded into single spaces."""
+    return " ".join(str(text).split())
+
+
+# Leading argument names in library messages ("F: the surface is not closed") that mean nothing
+# to someone who passed a file: the CLI names the file instead.
+_ARGUMENT_PREFIX = re.compile(r"^(?:mesh(?:\.\w+)?|elements|[VFT]|rig|joints|bones|cage_edges): ")
+
+
+def plain_message(exc: BaseException) -> str:
+    """The exception's message without a leading library argument name."""
+    return _ARGUMENT_PREFIX.sub("", str(exc))
+
+
+def about_file(exc: BBWError, path) -> BBWError:
+    """The same kind of error, its message starting with ``path:`` (unless it already names it).
+
+    For errors about the contents of one input file (MeshError, RigError),
+    which the library reports in terms of its arguments.
+    """
+    path = str(path)
+    if path in str(exc):
+        return exc
+    new = type(exc)(f"{path}: {plain_message(exc)}")
+    new.__cause__ = exc
+    return new
+
+
+def handle_errors(fn):
+    """Turn library errors into one line on stderr and exit status 2; warnings into one line each.
+
+    Unexpected exceptions (bugs) exit with status 1 and one line too; set
+    ``BBW_DEBUG=1`` to see their traceback.
+    """
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        def show_warning(message, category, filename, lineno, file=None, line=None):
+            click.echo(f"bbw: warning: {one_line(message)}", err=True)
+
+        # A fresh filter state per run: a warning seen in an earlier run (the test
+        # runner calls main() many times in one process) is shown again.
+        with warnings.catch_warnings():
+            warnings.simplefilter("default", UserWarning)
+            warnings.showwarning = show_warning
+            try:
+                return fn(*args, **kwargs)
+            except BBWError as exc:
+                click.echo(f"bbw: error: {one_line(exc)}", err=True)
+                sys.exit(2)
+            except KeyboardInterrupt:
+                click.echo("bbw: interrupted", err=True)
+                sys.exit(130)
+            except (click.exceptions.Exit, click.ClickException, click.Abort, SystemExit):
+                raise
+            except MemoryError:
+                click.echo("bbw: error: out of memory", err=True)
+                sys.exit(2)
+            except Exception as exc:  # a bug: still one line unless debugging
+                if os.environ.get("BBW_DEBUG"):
+                    raise
+                click.echo(f"bbw: internal error ({type(exc).__name__}: {one_line(exc)}); rerun with "
+                           "BBW_DEBUG=1 for the traceback and please report it", err=True)
+                sys.exit(1)
+
+    return wrapper
+
+
+class StagedOutputs:
+    """Output files written under temporary names, moved onto their targets only when all succeeded.
+
+    A run that fails part-way (an unwritable volume format, a full disk, an
+    interrupt) leaves none of its targets written or replaced. Use as a
+    context manager: temporary files left when the block exits (by an error)
+    are removed. Targets are moved in the order they were staged, so stage the
+    main output last: it then exists only if everything else was written.
+    """
+
+    def __init__(self):
+        self._staged: list[tuple[str, str]] = []  # (temporary, target)
+
+    def path(self, target) -> str:
+        """A temporary path beside ``target`` with its extension (writers pick the format by it)."""
+        target = os.fspath(target)
+        folder, name = os.path.split(os.path.abspath(target))
+        root, ext = os.path.splitext(name)
+        tmp = os.path.join(folder, f".{root[:100]}.bbw-{uuid.uuid4().hex[:12]}.partial{ext}")
+        self._staged.append((tmp, target))
+        return tmp
+
+    def write(self, target, write: Callable[[str], None]) -> None:
+        """Run ``write(temporary_path)`` for ``target``; errors name ``target``, not the temporary file."""
+        from ..errors import FormatError
+
+        tmp = self.path(target)
+        try:
+            write(tmp)
+        except FormatError as exc:
+            if exc.path != tmp:
+                raise
+            text = str(exc)
+            prefix = f"{tmp}:{exc.line}: " if exc.line is not None else f"{tmp}: "
+            raise FormatError(text[len(prefix):] if text.startswith(prefix) else text, os.fspath(target),
+                              exc.line) from exc
+
+    def commit(self) -> None:
+        """Move every staged file onto its target."""
+        from ..errors import FormatError
+
+        for tmp, target in self._staged:
+            try:
+                os.replace(tmp, target)
+            except OSError as exc:
+                raise FormatError(f"cannot write the file: {exc.strerror or exc}", target) from exc
+        self._staged = []
+
+    def discard(self) -> None:
+        for tmp, _ in self._staged:
+            try:
+                os.unlink(tmp)
+            except OSError:  # never written
+                pass
+        self._staged = []
+
+    def __enter__(self) -> "StagedOutputs":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.discard()
+
+
+quiet_option = click.option("--quiet", "-q", is_flag=True, help="Print no progress.")

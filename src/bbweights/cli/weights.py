@@ -1,0 +1,235 @@
+"""``bbw weights``: compute weights of a rig on a shape and write them."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from ._common import Reporter, StagedOutputs, about_file, handle_errors, plain_message, quiet_option
+
+# What bbweights.io.write_matrix writes, by extension (the io layer has no public list of them).
+MATRIX_EXTENSIONS = (".csv", ".dmat", ".npy")
+
+
+def _json_safe(x):
+    """``x`` with every NaN or infinite float replaced by None (strict JSON has no NaN)."""
+    import math
+
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    return x
+
+
+def weights_report(rw, method: str, seconds: float) -> dict:
+    """The JSON report of a :class:`~bbweights.pipeline.RigWeights` (also used by the demo)."""
+    import numpy as np
+
+    res = rw.result
+    W = rw.weights
+    raw = rw.raw
+    report = {
+        "method": method,
+        "vertices": int(W.shape[0]),
+        "domain_vertices": int(len(rw.domain.vertices)),
+        "domain_elements": int(len(rw.domain.elements)),
+        "domain_source": rw.domain.source,
+        "dimension": int(rw.domain.dim),
+        "handles": int(W.shape[1]),
+        "handle_names": rw.rig.handle_names(),
+        "seconds": seconds,
+        "timings": {k: float(v) for k, v in rw.timings.items()},
+        "min_weight": float(W.min()),
+        "max_weight": float(W.max()),
+        "raw_min_weight": float(raw.min()),
+        "raw_max_weight": float(raw.max()),
+        "partition_of_unity_error": float(np.abs(W.sum(axis=1) - 1).max()),
+        "energy": [float(e) for e in res.energy],
+        "partition_of_unity": bool(res.info.get("partition_of_unity", False)),
+    }
+    if res.solver is not None:
+        s = res.solver
+        report["solver"] = {
+            "name": s.solver,
+            "status": s.status.value,
+            "message": s.message,
+            "iterations": [int(i) for i in s.iterations],
+            "factorizations": int(s.factorizations),
+            "kkt_residual": [float(k) for k in s.kkt_residual],
+            "max_kkt_residual": _finite_max(s.kkt_residual),
+            "max_violation_before_clipping": float(s.max_violation),
+            "fallbacks": [bool(f) for f in s.fallbacks],
+            "seconds": float(s.seconds),
+        }
+    else:
+        report["solver"] = {"name": "direct", "status": "solved", "iterations": [1] * int(W.shape[1])}
+    return _json_safe(report)
+
+
+def _finite_max(values) -> float:
+    """Largest finite value, NaN when there is none (without numpy's all-NaN warning)."""
+    import numpy as np
+
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.max()) if v.size else float("nan")
+
+
+def _check_outputs(mesh: str, rig_path: str, output: str, volume: str | None, json_path: str | None):
+    """Refuse, before any work, output paths that cannot be written or would clobber another file.
+
+    Returns the path of the volume's weights (``volume`` with ``.dmat``), or None.
+    """
+    from ..errors import InputError
+    from ..io.mesh import supported_extensions
+
+    volume_weights = str(Path(volume).with_suffix(".dmat")) if volume else None
+    named = [("-o", output), ("--volume", volume), ("--volume's weights", volume_weights),
+             ("--json", json_path)]
+    named = [(flag, p) for flag, p in named if p]
+    for flag, path in named:
+        parent = Path(path).resolve().parent
+        if not parent.is_dir():
+            what = "does not exist" if not parent.exists() else "is not a folder"
+            raise InputError(f"cannot write {path}: the folder {parent} {what}")
+        if Path(path).is_dir():
+            raise InputError(f"cannot write {path} ({flag}): it is a folder")
+    ext = Path(output).suffix.lower()
+    if ext not in MATRIX_EXTENSIONS:
+        raise InputError(f"-o {output}: unknown weights format '{ext or '(no extension)'}': supported "
+                         f"extensions are {', '.join(MATRIX_EXTENSIONS)}")
+    if volume:
+        ext = Path(volume).suffix.lower()
+        if ext not in supported_extensions():
+            raise InputError(f"--volume {volume}: unknown mesh format '{ext or '(no extension)'}': "
+                             f"supported extensions are {', '.join(supported_extensions())}")
+    inputs = {Path(mesh).resolve(): "the input mesh", Path(rig_path).resolve(): "the rig file"}
+    seen: dict = {}
+    for flag, path in named:
+        key = Path(path).resolve()
+        if key in inputs:
+            raise InputError(f"{flag} {path} is {inputs[key]}; choose another name")
+        if key in seen:
+            raise InputError(f"{flag} and {seen[key]} would both write {path}; choose different names")
+        seen[key] = flag
+    return volume_weights
+
+
+@click.command()
+@click.argument("mesh", type=click.Path(dir_okay=False))
+@click.option("--handles", "rig_path", required=True, type=click.Path(dir_okay=False),
+              help="The rig: a .tgf file of point handles, bones and cage edges.")
+@click.option("--method", type=click.Choice(["bbw", "harmonic", "biharmonic"]), default="bbw",
+              show_default=True, help="Weight method.")
+@click.option("--order", "k", type=click.IntRange(2, 3), default=2, show_default=True,
+              help="Energy order for bbw (2 biharmonic, 3 triharmonic).")
+@click.option("--partition-of-unity", is_flag=True,
+              help="bbw: solve one coupled problem with sum_j w_j = 1 as a constraint.")
+@click.option("--raw", is_flag=True, help="Write the per-handle solutions before row normalization.")
+@click.option("--remesh", is_flag=True, help="2-D: re-triangulate around the handles, keeping the vertices.")
+@click.option("--samples-per-bone", type=click.IntRange(0, 1000), default=10, show_default=True,
+              help="3-D surfaces: points embedded along each bone when tetrahedralizing.")
+@click.option("--tetgen", "switches", default="pq2Y", show_default=True,
+              help="3-D surfaces: TetGen switches.")
+@click.option("--solver", type=click.Choice(["pdas", "clarabel", "osqp"]), default="pdas", show_default=True,
+              help="bbw: QP solver (clarabel/osqp are slow references).")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="Weights file: .dmat, .npy or .csv (one row per vertex of MESH, one column per handle).")
+@click.option("--volume", type=click.Path(dir_okay=False),
+              help="Also write the volume mesh the weights were computed on (.mesh) and its weights "
+                   "beside it (same name, .dmat).")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False), help="Write a JSON report.")
+@quiet_option
+@handle_errors
+def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_per_bone, switches, solver,
+            output, volume, json_path, quiet):
+    """Compute weights of the handles in RIG on MESH.
+
+    MESH is a 2-D triangle mesh (.obj/.off/.ply/..., z constant), a tet mesh
+    (.mesh/.msh/.vtk) or a closed 3-D surface, which is tetrahedralized with
+    the handles embedded; rows of the output follow MESH's own vertices.
+    """
+    import time
+
+    from ..domain import check_closed_surface, validate_mesh
+    from ..errors import FormatError, InputError, MeshError, RigError
+    from ..io import read_mesh, write_matrix, write_mesh
+    from ..pipeline import compute_weights
+    from ..rig import Rig
+
+    # Everything that can be refused cheaply is refused before any work or progress output.
+    if method != "bbw":
+        used = [flag for flag, on in (("--partition-of-unity", partition_of_unity), ("--raw", raw),
+                                      (f"--order {k}", k != 2)) if on]
+        if used:
+            raise InputError(f"{' and '.join(used)} appl{'y' if len(used) > 1 else 'ies'} to --method bbw "
+                             f"only, not to --method {method}")
+    volume_weights = _check_outputs(mesh, rig_path, output, volume, json_path)
+    data = read_mesh(mesh)
+    try:
+        rig = Rig.from_file(rig_path)
+    except RigError as exc:
+        raise about_file(exc, rig_path) from exc
+    surface = data.dim == 3 and not data.is_volume
+    if remesh and data.dim == 3:
+        raise InputError(f"--remesh applies to 2-D triangle meshes only, but {mesh} is 3-D")
+    if surface:
+        # Checked here too (cheap beside TetGen) so that the message says why closedness matters.
+        try:
+            validate_mesh(data.vertices, data.triangles)
+        except MeshError as exc:
+            raise about_file(exc, mesh) from exc
+        try:
+            check_closed_surface(data.vertices, data.triangles)
+        except MeshError as exc:
+            raise MeshError(f"{mesh}: a 3-D surface must be closed to be filled with tetrahedra (or give a "
+                            f"tet mesh): {plain_message(exc)}") from exc
+
+    rep = Reporter(quiet)
+    t0 = time.perf_counter()
+    try:
+        rw = compute_weights(data, rig, method=method, k=k, partition_of_unity=partition_of_unity,
+                             remesh=remesh, switches=switches, samples_per_bone=samples_per_bone,
+                             solver=solver, progress=rep.progress, stage=rep.stage)
+    except MeshError as exc:
+        raise about_file(exc, mesh) from exc
+    except RigError as exc:
+        raise about_file(exc, rig_path) from exc
+    seconds = time.perf_counter() - t0
+    W = rw.raw if raw else rw.weights
+
+    written = []
+    with StagedOutputs() as staged:
+        if volume:
+            staged.write(volume, lambda tmp: write_mesh(
+                tmp, rw.domain.vertices,
+                F=rw.domain.elements if rw.domain.dim == 2 else None,
+                T=rw.domain.elements if rw.domain.dim == 3 else None))
+            staged.write(volume_weights, lambda tmp: write_matrix(tmp, rw.result.raw if raw else rw.result.weights))
+            written += [volume, volume_weights]
+        if json_path:
+            report = weights_report(rw, method, seconds)
+            report["output"] = str(output)
+            report["raw"] = bool(raw)
+            if volume:
+                report["volume"] = str(volume)
+                report["volume_weights"] = volume_weights
+            text = json.dumps(report, indent=2, allow_nan=False)
+
+            def write_json(tmp: str) -> None:
+                try:
+                    Path(tmp).write_text(text, encoding="utf-8")
+                except OSError as exc:
+                    raise FormatError(f"cannot write the file: {exc.strerror or exc}", tmp) from exc
+
+            staged.write(json_path, write_json)
+            written.append(json_path)
+        # The weights last: the -o file appears only when every other output was written.
+        staged.write(output, lambda tmp: write_matrix(tmp, W))
+        staged.commit()
+    rep.done(f"{method}: {W.shape[0]} vertices x {W.shape[1]} handles in {seconds:.2f} s -> "
+             + ", ".join(str(p) for p in [output, *written]))

@@ -1,0 +1,141 @@
+"""From a shape and a rig to weights: the steps the command line runs, as one call.
+
+mesh file or MeshData  ->  Domain (validated, meshed with the handles in it)
+                        ->  boundary conditions (b, bc)
+                        ->  a weight method  ->  RigWeights (rows of the input mesh)
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .domain import Domain, prepare_domain
+from .errors import InputError
+from .methods import (METHODS, WeightProblem, WeightsResult, bounded_biharmonic_weights,
+                      k_harmonic_weights)
+from .rig import BoundaryConditions, Rig, boundary_conditions
+
+Progress = Callable[[int, int, str], None]
+
+
+@dataclass(frozen=True)
+class RigWeights:
+    """Weights of a rig on a shape, with everything that produced them.
+
+    Attributes
+    ----------
+    domain : Domain
+        The mesh the weights were computed on (``domain.n_input`` first rows
+        are the input mesh's vertices).
+    rig : Rig
+        The handles, in the domain's dimension.
+    conditions : BoundaryConditions
+        The handle constraints on the domain.
+    result : WeightsResult
+        The method's output on the whole domain.
+    timings : dict
+        Seconds per stage ("domain", "conditions", "solve").
+    """
+
+    domain: Domain
+    rig: Rig
+    conditions: BoundaryConditions
+    result: WeightsResult
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(n_input, m) weights of the input mesh's vertices."""
+        return self.result.weights[: self.domain.n_input]
+
+    @property
+    def raw(self) -> np.ndarray:
+        """(n_input, m) per-handle solutions before normalization."""
+        return self.result.raw[: self.domain.n_input]
+
+
+def compute_weights(mesh, rig: Rig | str | Path, method: str = "bbw", *, k: int | None = None,
+                    partition_of_unity: bool = False, remesh: bool = False, max_area: float | None = None,
+                    switches: str = "pq2Y", samples_per_bone: int = 10, solver: str = "pdas",
+                    progress: Progress | None = None, stage: Callable[[str], None] | None = None) -> RigWeights:
+    """Compute weights of ``rig`` on ``mesh`` with one of the methods.
+
+    Parameters
+    ----------
+    mesh : str, Path or MeshData
+        A mesh file (any format :func:`bbweights.io.read_mesh` reads) or data.
+        A 2-D triangle mesh or a tet mesh is used as is; a closed 3-D triangle
+        surface is tetrahedralized with the handles embedded.
+    rig : Rig, str or Path
+        The handles, or a ``.tgf`` file.
+    method : {"bbw", "harmonic", "biharmonic"}
+    k : int or None
+        Energy order for "bbw" (2 or 3; None: 2). The unconstrained methods
+        fix their own (1 and 2).
+    partition_of_unity : bool
+        For "bbw": solve the coupled problem with ``sum_j w_j = 1``.
+    remesh : bool
+        Re-triangulate a given 2-D mesh around the handles (keeping its
+        vertices) instead of requiring them to lie on it.
+    max_area : float or None
+        Largest triangle area when remeshing.
+    switches : str
+        TetGen switches for a surface.
+    samples_per_bone : int
+        Samples embedded along each bone of a surface.
+    solver : str
+        QP backend for "bbw" ("pdas", "clarabel", "osqp").
+    progress : callable(done, total, message) or None
+        Reports the solve's progress.
+    stage : callable(str) or None
+        Called with a short description as each stage starts.
+
+    Returns
+    -------
+    RigWeights
+
+    Raises
+    ------
+    InputError, MeshError, RigError, FormatError, ConvergenceError
+        See the stages' functions.
+    """
+    from .io import MeshData, read_mesh
+
+    if method not in METHODS:
+        raise InputError(f"method must be one of {METHODS}, got {method!r}")
+    say = stage or (lambda s: None)
+    timings = {}
+    t = time.perf_counter()
+    if not isinstance(mesh, MeshData):
+        say(f"reading {mesh}")
+        mesh = read_mesh(mesh)
+    if not isinstance(rig, Rig):
+        rig = Rig.from_file(rig)
+    if not mesh.is_volume and mesh.dim == 3:
+        say("tetrahedralizing the surface with the handles embedded")
+    elif remesh:
+        say("re-meshing with the handles embedded")
+    domain = prepare_domain(mesh, rig, remesh=remesh, max_area=max_area, switches=switches,
+                            samples_per_bone=samples_per_bone)
+    timings["domain"] = time.perf_counter() - t
+    t = time.perf_counter()
+    conditions = boundary_conditions(domain.vertices, domain.rig)
+    timings["conditions"] = time.perf_counter() - t
+    t = time.perf_counter()
+    order = {"harmonic": 1, "biharmonic": 2}.get(method, k or 2)
+    say(f"assembling the {order}-harmonic energy on {len(domain.vertices)} vertices")
+    problem = WeightProblem.build(domain.vertices, domain.elements, conditions.b, conditions.bc, k=order)
+    say(f"solving {method} for {domain.rig.n_handles} handles")
+    if method == "bbw":
+        result: WeightsResult = bounded_biharmonic_weights(
+            domain.vertices, domain.elements, conditions.b, conditions.bc, k=order,
+            partition_of_unity=partition_of_unity, solver=solver, problem=problem, progress=progress)
+    else:
+        result = k_harmonic_weights(domain.vertices, domain.elements, conditions.b, conditions.bc, k=order,
+                                    problem=problem)
+    timings["solve"] = time.perf_counter() - t
+    return RigWeights(domain=domain, rig=domain.rig, conditions=conditions, result=result, timings=timings)
