@@ -27,7 +27,10 @@ needed it.
 """
 from __future__ import annotations
 
+import multiprocessing as mp
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Callable
 
@@ -38,6 +41,12 @@ from .linalg import factorize
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 Progress = Callable[[int, int, str], None]
+
+_WORKER_QP = None  # the BoxQP a forked worker solves columns of
+
+
+def _worker_column(*args):
+    return _WORKER_QP._column(*args)
 
 
 @dataclass(frozen=True)
@@ -63,6 +72,9 @@ class BoxQPOptions:
         to report them as not converged.
     linear_solver : str
         Factorization backend ("cholmod" or "superlu").
+    workers : int or None
+        Processes solving columns side by side; None uses every core when the
+        problem is large enough to gain from it, 1 solves in this process.
     """
 
     max_iter: int = 100
@@ -71,6 +83,7 @@ class BoxQPOptions:
     kkt_tol: float = 1e-9
     fallback: str | None = "clarabel"
     linear_solver: str = "cholmod"
+    workers: int | None = None
 
 
 def _as_columns(a, shape) -> np.ndarray:
@@ -173,6 +186,42 @@ class BoxQP:
             at_lo, at_hi = new_lo, new_hi
         return x, o.max_iter, False, gap
 
+    def _column(self, f, lo, hi, x0, offset):
+        """One column with its fallback: (x, iterations, factorizations, converged, gap, fell_back)."""
+        x, it, conv, gap = self._active_set_column(f, lo, hi, x0, offset)
+        iters, nfac, fell = it, it, False
+        if not conv and self.options.fallback:
+            from .reference import solve_qp
+
+            ref = solve_qp(self.H, f, lo=lo, hi=hi, backend=self.options.fallback)
+            x, it, conv, gap = self._active_set_column(f, lo, hi, ref.x[:, 0], offset)
+            iters += it + int(ref.iterations[0])
+            nfac += it + int(ref.iterations[0])
+            fell = True
+        return x, iters, nfac, conv, gap, fell
+
+    def _columns(self, F, LO, HI, X0, offsets):
+        """Yield ``(j, column result)`` for every column, in worker processes when that pays."""
+        m = F.shape[1]
+        workers = self.options.workers
+        if workers is None:
+            # Forking costs tens of milliseconds; only worth it for problems of a second or more.
+            workers = min(os.cpu_count() or 1, m) if self.H.nnz * m > 2_000_000 else 1
+        args = [(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j]) for j in range(m)]
+        if workers <= 1 or "fork" not in mp.get_all_start_methods():
+            for j, a in enumerate(args):
+                yield j, self._column(*a)
+            return
+        if self._factor is None:  # the duality gap's factor, computed once and shared with the workers
+            self._factor = factorize(self.H, backend=self.options.linear_solver)
+        global _WORKER_QP
+        _WORKER_QP = self  # inherited by the forked workers, never pickled
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+            futures = {pool.submit(_worker_column, *a): j for j, a in enumerate(args)}
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        _WORKER_QP = None
+
     # ---------------------------------------------------------------- public
     def solve(self, F: np.ndarray, lo=0.0, hi=1.0, x0: np.ndarray | None = None,
               offset: np.ndarray | float = 0.0, progress: Progress | None = None) -> QPResult:
@@ -197,7 +246,8 @@ class BoxQP:
         -------
         QPResult
             ``x`` clipped to the bounds; ``status`` SOLVED only if every column
-            passed the KKT test.
+            passed the optimality test (duality gap, or a fixed point of the
+            active sets with a small KKT residual).
         """
         t0 = time.perf_counter()
         F2 = np.asarray(F, dtype=float).reshape(self.n, -1)
@@ -215,24 +265,14 @@ class BoxQP:
         fallbacks = np.zeros(m, dtype=bool)
         nfac = 1 if x0 is None else 0
         ok = np.zeros(m, dtype=bool)
-        for j in range(m):
-            f, lo_j, hi_j = F2[:, j], LO[:, j], HI[:, j]
-            x, it, conv, gap = self._active_set_column(f, lo_j, hi_j, X0[:, j], offsets[j])
-            iters[j] += it
-            nfac += it
-            if not conv and self.options.fallback:
-                from .reference import solve_qp
-
-                ref = solve_qp(self.H, f, lo=lo_j, hi=hi_j, backend=self.options.fallback)
-                x, it, conv, gap = self._active_set_column(f, lo_j, hi_j, ref.x[:, 0], offsets[j])
-                iters[j] += it + int(ref.iterations[0])
-                nfac += it + int(ref.iterations[0])
-                fallbacks[j] = True
+        done = 0
+        for j, (x, it, nf, conv, gap, fell) in self._columns(F2, LO, HI, X0, offsets):
             X[:, j] = x
-            gaps[j] = gap
-            ok[j] = conv
+            iters[j], gaps[j], ok[j], fallbacks[j] = it, gap, conv, fell
+            nfac += nf
+            done += 1
             if progress is not None:
-                progress(j + 1, m, f"column {j + 1}/{m}: {it} iterations")
+                progress(done, m, f"column {j + 1}/{m}: {it} iterations")
         violation = float(max(np.max(LO - X, initial=0.0), np.max(X - HI, initial=0.0)))
         X = np.clip(X, LO, HI) + 0.0  # + 0.0 turns -0.0 into 0.0
         kkt = box_kkt_residual(self.H, F2, X, LO, HI, absH=self._absH)
