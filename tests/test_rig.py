@@ -123,3 +123,16 @@ def test_bone_samples():
     pts, owner = rig.bone_samples(3)
     np.testing.assert_allclose(pts, [[0, 0], [1, 0], [0.25, 0], [0.5, 0], [0.75, 0]])
     assert owner.tolist() == [-1, -1, 0, 0, 0]
+
+
+def test_bone_only_partly_on_a_given_mesh_warns():
+    V = grid()
+    rig = Rig(joints=[[0, 0], [2, 0]], bones=[[0, 1]])  # half of the bone is off the unit square
+    with pytest.warns(UserWarning, match=r"only from 0 to 0\.5 of its length"):
+        bcs = boundary_conditions(V, rig)
+    assert bcs.b.tolist() == [0, 1, 2, 3, 4]
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        boundary_conditions(V, rig, warn_partial=False)

@@ -123,7 +123,7 @@ def compute_weights(mesh, rig: Rig | str | Path, method: str = "bbw", *, k: int 
                             samples_per_bone=samples_per_bone)
     timings["domain"] = time.perf_counter() - t
     t = time.perf_counter()
-    conditions = boundary_conditions(domain.vertices, domain.rig)
+    conditions = boundary_conditions(domain.vertices, domain.rig, warn_partial=domain.source == "given")
     timings["conditions"] = time.perf_counter() - t
     t = time.perf_counter()
     order = {"harmonic": 1, "biharmonic": 2}.get(method, k or 2)

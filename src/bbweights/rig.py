@@ -213,7 +213,7 @@ def _joints_in(V: np.ndarray, rig: Rig) -> np.ndarray:
     raise RigError(f"the rig is {C.shape[1]}-D but the mesh is {d}-D")
 
 
-def boundary_conditions(V: np.ndarray, rig: Rig, tol: float = 1e-6) -> BoundaryConditions:
+def boundary_conditions(V: np.ndarray, rig: Rig, tol: float = 1e-6, warn_partial: bool = True) -> BoundaryConditions:
     """Boundary conditions of the rig's handles on a mesh whose vertices embed them.
 
     Point handles constrain their vertex (1 for the handle, 0 for the others);
@@ -230,6 +230,10 @@ def boundary_conditions(V: np.ndarray, rig: Rig, tol: float = 1e-6) -> BoundaryC
     tol : float
         Distance, relative to the mesh's bounding-box diagonal, within which a
         vertex counts as lying on a handle.
+    warn_partial : bool
+        Warn (``UserWarning``) about a bone with vertices on only part of its
+        length; meshing with the handles embedded warns itself, so callers
+        that just meshed pass False.
 
     Returns
     -------
@@ -285,11 +289,20 @@ def boundary_conditions(V: np.ndarray, rig: Rig, tol: float = 1e-6) -> BoundaryC
         handle_vertices.append(np.array([v]))
     # Bones: every vertex on the segment; shared joints are claimed by several bones.
     on_bones = np.zeros(len(V), dtype=np.int64)
+    lengths = np.linalg.norm(C[BE[:, 1]] - C[BE[:, 0]], axis=1) if len(BE) else np.zeros(0)
     for e, (a, c) in enumerate(BE):
         d, t = point_segment_distance(V, C[a], C[c])
         verts = np.flatnonzero(d <= eps)
         if len(verts) == 0:
             raise RigError(f"{names[p + e]} has no mesh vertex on it: it lies outside the shape or is not embedded")
+        # A bone that leaves the shape (or is not embedded) is constrained only where it has vertices.
+        covered = (t[verts].min() * lengths[e] <= eps, (1 - t[verts].max()) * lengths[e] <= eps)
+        if warn_partial and not all(covered):
+            import warnings
+
+            warnings.warn(f"{names[p + e]} has mesh vertices only from {t[verts].min():.3g} to "
+                          f"{t[verts].max():.3g} of its length: the rest lies outside the shape or is not "
+                          "embedded, so only that part is constrained", UserWarning, stacklevel=2)
         # Vertices at the bone's ends may be shared with the bones meeting there.
         near_end = np.minimum(np.linalg.norm(V[verts] - C[a], axis=1), np.linalg.norm(V[verts] - C[c], axis=1))
         interior = verts[near_end > eps]

@@ -168,3 +168,21 @@ def test_prepare_domain_3d():
         warnings.simplefilter("error")
         prepare_domain(SimpleNamespace(vertices=BOX_V, triangles=BOX_F, tetrahedra=np.zeros((0, 4))),
                        rig)
+
+
+@pytest.mark.parametrize("switches", ["", "z", "pH", "ph", "pq2Yk", "q2Y", 3])
+def test_unsafe_tetgen_switches_are_refused_before_tetgen_runs(switches):
+    from bbweights.domain import check_tetgen_switches
+    from bbweights.errors import InputError
+
+    with pytest.raises(InputError, match="expected switches including 'p'"):
+        check_tetgen_switches(switches)
+    with pytest.raises(InputError):
+        tetrahedralize_surface(BOX_V, BOX_F, switches=switches)
+
+
+@pytest.mark.parametrize("switches", ["p", "pq2Y", "pq1.2/10Ya0.01", "pYQ", "pq2YQT1e-8"])
+def test_safe_tetgen_switches_pass(switches):
+    from bbweights.domain import check_tetgen_switches
+
+    check_tetgen_switches(switches)

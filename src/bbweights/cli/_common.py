@@ -53,8 +53,14 @@ class Reporter:
 
 
 def one_line(text: object) -> str:
-    """``text`` with its line breaks and runs of blanks folded into single spaces."""
-    return " ".join(str(text).split())
+    """``text`` on one line: blanks and line breaks folded into single spaces, control characters escaped.
+
+    Messages quote file contents, which may hold NUL bytes or terminal escapes.
+    """
+    text = " ".join(str(text).split())
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 # Leading argument names in library messages ("F: the surface is not closed") that mean nothing
@@ -68,13 +74,13 @@ def plain_message(exc: BaseException) -> str:
 
 
 def about_file(exc: BBWError, path) -> BBWError:
-    """The same kind of error, its message starting with ``path:`` (unless it already names it).
+    """The same kind of error, its message starting with ``path:`` (unless it already does).
 
     For errors about the contents of one input file (MeshError, RigError),
     which the library reports in terms of its arguments.
     """
     path = str(path)
-    if path in str(exc):
+    if str(exc).startswith(f"{path}:"):
         return exc
     new = type(exc)(f"{path}: {plain_message(exc)}")
     new.__cause__ = exc

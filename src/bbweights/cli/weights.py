@@ -63,6 +63,7 @@ def weights_report(rw, method: str, seconds: float) -> dict:
             "max_kkt_residual": _finite_max(s.kkt_residual),
             "max_violation_before_clipping": float(s.max_violation),
             "fallbacks": [bool(f) for f in s.fallbacks],
+            "duality_gap": [float(g) for g in s.duality_gap] if s.duality_gap is not None else None,
             "seconds": float(s.seconds),
         }
     else:
@@ -134,14 +135,14 @@ def _check_outputs(mesh: str, rig_path: str, output: str, volume: str | None, js
 @click.option("--samples-per-bone", type=click.IntRange(0, 1000), default=10, show_default=True,
               help="3-D surfaces: points embedded along each bone when tetrahedralizing.")
 @click.option("--tetgen", "switches", default="pq2Y", show_default=True,
-              help="3-D surfaces: TetGen switches.")
+              help="3-D surfaces: TetGen switches (p, q, a, Y, A, M, O, S, T, V, Q, C; 'p' required).")
 @click.option("--solver", type=click.Choice(["pdas", "clarabel", "osqp"]), default="pdas", show_default=True,
               help="bbw: QP solver (clarabel/osqp are slow references).")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Weights file: .dmat, .npy or .csv (one row per vertex of MESH, one column per handle).")
 @click.option("--volume", type=click.Path(dir_okay=False),
-              help="Also write the volume mesh the weights were computed on (.mesh) and its weights "
-                   "beside it (same name, .dmat).")
+              help="Also write the volume mesh the weights were computed on (.mesh, .msh, .vtk or .vtu "
+                   "for tetrahedra) and its weights beside it (same name, .dmat).")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False), help="Write a JSON report.")
 @quiet_option
 @handle_errors
@@ -154,6 +155,8 @@ def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_
     the handles embedded; rows of the output follow MESH's own vertices.
     """
     import time
+
+    import numpy as np
 
     from ..domain import check_closed_surface, validate_mesh
     from ..errors import FormatError, InputError, MeshError, RigError
@@ -168,12 +171,18 @@ def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_
         if used:
             raise InputError(f"{' and '.join(used)} appl{'y' if len(used) > 1 else 'ies'} to --method bbw "
                              f"only, not to --method {method}")
+    from ..domain import check_tetgen_switches
+
+    try:
+        check_tetgen_switches(switches)
+    except InputError as exc:
+        raise InputError(str(exc).replace("TetGen switches", "--tetgen", 1)) from None
     volume_weights = _check_outputs(mesh, rig_path, output, volume, json_path)
     data = read_mesh(mesh)
     try:
         rig = Rig.from_file(rig_path)
     except RigError as exc:
-        raise about_file(exc, rig_path) from exc
+        raise about_file(exc, rig_path)
     surface = data.dim == 3 and not data.is_volume
     if remesh and data.dim == 3:
         raise InputError(f"--remesh applies to 2-D triangle meshes only, but {mesh} is 3-D")
@@ -182,7 +191,7 @@ def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_
         try:
             validate_mesh(data.vertices, data.triangles)
         except MeshError as exc:
-            raise about_file(exc, mesh) from exc
+            raise about_file(exc, mesh)
         try:
             check_closed_surface(data.vertices, data.triangles)
         except MeshError as exc:
@@ -196,17 +205,22 @@ def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_
                              remesh=remesh, switches=switches, samples_per_bone=samples_per_bone,
                              solver=solver, progress=rep.progress, stage=rep.stage)
     except MeshError as exc:
-        raise about_file(exc, mesh) from exc
+        raise about_file(exc, mesh)
     except RigError as exc:
-        raise about_file(exc, rig_path) from exc
+        raise about_file(exc, rig_path)
     seconds = time.perf_counter() - t0
     W = rw.raw if raw else rw.weights
 
     written = []
     with StagedOutputs() as staged:
         if volume:
+            VV = rw.domain.vertices
+            if rw.domain.dim == 2 and data.vertices.shape[1] == 3:
+                # A planar mesh given in 3-D: put the volume back in its plane, so that its first
+                # rows are the input's vertices.
+                VV = np.column_stack([VV, np.full(len(VV), data.vertices[0, 2])])
             staged.write(volume, lambda tmp: write_mesh(
-                tmp, rw.domain.vertices,
+                tmp, VV,
                 F=rw.domain.elements if rw.domain.dim == 2 else None,
                 T=rw.domain.elements if rw.domain.dim == 3 else None))
             staged.write(volume_weights, lambda tmp: write_matrix(tmp, rw.result.raw if raw else rw.result.weights))

@@ -7,13 +7,13 @@ for a loaded mesh.
 """
 from .inside import even_odd_inside_2d, winding_number, winding_number_2d
 from .prepare import Domain, prepare_domain
-from .tetrahedralize import TetMesh, tetrahedralize_surface
+from .tetrahedralize import TetMesh, check_tetgen_switches, tetrahedralize_surface
 from .triangulate import remesh_2d, triangulate_outline
 from .validate import (boundary_edges, boundary_loops, check_closed_surface, orient_triangles_2d,
                        validate_mesh)
 
 __all__ = [
-    "Domain", "TetMesh", "boundary_edges", "boundary_loops", "check_closed_surface",
+    "Domain", "TetMesh", "boundary_edges", "check_tetgen_switches", "boundary_loops", "check_closed_surface",
     "even_odd_inside_2d", "orient_triangles_2d", "prepare_domain", "remesh_2d",
     "tetrahedralize_surface", "triangulate_outline", "validate_mesh", "winding_number",
     "winding_number_2d",

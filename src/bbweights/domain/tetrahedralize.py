@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import os
+import re
 import sys
 import warnings
 from dataclasses import dataclass
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._optional import require
-from ..errors import MeshError, RigError
+from ..errors import InputError, MeshError, RigError
 from ..geometry import bounding_box_diagonal, simplex_signed_volumes
 from .inside import winding_number
 from .validate import _check_vertices, check_closed_surface, validate_mesh
@@ -122,6 +123,22 @@ def _merge_points(V: np.ndarray, X: np.ndarray, tol: float) -> tuple[np.ndarray,
     return X[rest[keep]], index
 
 
+# TetGen crashes the process on some switches (no 'p', 'h', 'H'), prints to stderr, writes files
+# ('k', 'g') or needs inputs we do not give ('r', 'w', 'i', 'm'). Accepted: p (mesh the surface),
+# q[ratio[/angle]], a[volume], Y, A, M, O[level], S[count], T[tolerance], V, Q, C; numbers as in
+# 1.2, 0.5/10, 1e-8.
+_TETGEN_NUMBER = r"(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
+_TETGEN_SWITCHES = re.compile(rf"^(?:[pqaYAMOSTVQC](?:{_TETGEN_NUMBER}(?:/{_TETGEN_NUMBER})?)?)+$")
+
+
+def check_tetgen_switches(switches: str) -> None:
+    """Raise :class:`InputError` unless ``switches`` are TetGen switches that are safe to run here."""
+    if not isinstance(switches, str) or not _TETGEN_SWITCHES.match(switches) or "p" not in switches:
+        raise InputError(f"TetGen switches {switches!r}: expected switches including 'p', made of "
+                         "p, q[ratio[/angle]], a[volume], Y, A, M, O[level], S[count], T[tolerance], V, Q "
+                         "and C (e.g. the default 'pq2Y')")
+
+
 def tetrahedralize_surface(V: np.ndarray, F: np.ndarray, rig=None, switches: str = "pq2Y",
                            samples_per_bone: int = 10, max_volume: float | None = None,
                            quiet: bool = True) -> TetMesh:
@@ -170,6 +187,8 @@ def tetrahedralize_surface(V: np.ndarray, F: np.ndarray, rig=None, switches: str
     RigError
         A rig that is not 3-D, a point handle outside the surface, or a bone
         or cage edge entirely outside it.
+    InputError
+        Switches that TetGen cannot run safely (see :func:`check_tetgen_switches`).
 
     Examples
     --------
@@ -180,6 +199,7 @@ def tetrahedralize_surface(V: np.ndarray, F: np.ndarray, rig=None, switches: str
     >>> mesh.vertices[mesh.embedded].tolist(), mesh.n_surface
     ([[0.1, 0.2, 0.3]], 4)
     """
+    check_tetgen_switches(switches)
     tetgen = require("tetgen", feature="tetrahedralizing a surface")
     V = _check_vertices(V)
     if V.shape[1] != 3:

@@ -496,7 +496,7 @@ def _read_medit(path: str) -> MeshData:
 
 
 def _write_medit(path: str, V: np.ndarray, F: np.ndarray, T: np.ndarray) -> None:
-    parts = ["MeshVersionFormatted 1\nDimension 3\n", f"Vertices\n{len(V)}\n", _format_rows("%s %s %s 0\n", V, len(V))]
+    parts = ["MeshVersionFormatted 2\nDimension 3\n", f"Vertices\n{len(V)}\n", _format_rows("%s %s %s 0\n", V, len(V))]
     if len(F):
         parts += [f"Triangles\n{len(F)}\n", _format_rows("%s %s %s 0\n", F + 1, len(F))]
     if len(T):

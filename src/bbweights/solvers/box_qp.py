@@ -79,7 +79,7 @@ class BoxQPOptions:
 
     max_iter: int = 100
     tol_x: float = 1e-10
-    gap_tol: float = 1e-8
+    gap_tol: float = 1e-7
     kkt_tol: float = 1e-9
     fallback: str | None = "clarabel"
     linear_solver: str = "cholmod"

@@ -1,0 +1,315 @@
+"""``bbw weights`` on bad input: exit status 2, one ``bbw: error:`` line, nothing written.
+
+Every case builds its input in ``tmp_path`` and names the output ``out.dmat``
+there; the contract checked for each: exit status 2, exactly one line on
+stderr starting with ``bbw: error:`` that names the problem (and file and
+line for parse errors), no traceback, and no file at the ``-o`` path (nor any
+temporary file left beside it). Runs with ``--quiet`` must print that line
+alone; without it, only progress lines may come before it.
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from bbweights.cli import main
+from bbweights.io import read_matrix, write_mesh, write_tgf
+
+from .test_cli import PROGRESS_LINE, sphere_surface, square_case, surface_case
+
+UNIT_SQUARE_V = np.array([[0., 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+UNIT_SQUARE_F = np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def invoke(args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def check_error(result, out: Path, *patterns: str, quiet: bool) -> str:
+    """Assert the error contract; return the error line."""
+    assert result.exit_code == 2, (result.exit_code, result.output, result.exception)
+    assert isinstance(result.exception, SystemExit), repr(result.exception)
+    assert "Traceback" not in result.output
+    lines = result.stderr.splitlines()
+    errors = [line for line in lines if line.startswith("bbw: error:")]
+    assert len(errors) == 1, lines
+    if quiet:
+        assert lines == errors, lines
+    else:
+        assert lines[-1] == errors[0] and all(PROGRESS_LINE.match(line) for line in lines[:-1]), lines
+    assert result.stdout == ""
+    assert errors[0].isprintable(), repr(errors[0])  # no raw control characters from the file
+    for pattern in patterns:
+        assert re.search(pattern, errors[0]), (pattern, errors[0])
+    assert not out.exists(), "a failed run wrote its output"
+    if out.parent.exists():
+        assert not [p.name for p in out.parent.iterdir() if "partial" in p.name or ".tmp" in p.name]
+    return errors[0]
+
+
+def square_mesh(folder: Path) -> Path:
+    path = folder / "sq.obj"
+    write_mesh(path, UNIT_SQUARE_V, F=UNIT_SQUARE_F)
+    return path
+
+
+def corner_rig(folder: Path) -> Path:
+    path = folder / "corners.tgf"
+    write_tgf(path, [[0., 0, 0], [1, 1, 0]])
+    return path
+
+
+def cube_tets() -> tuple[np.ndarray, np.ndarray]:
+    """The unit cube split into 5 positive tetrahedra."""
+    V = np.array([[x, y, z] for x in (0., 1) for y in (0., 1) for z in (0., 1)])
+    T = np.array([[0, 1, 2, 4], [1, 3, 2, 7], [1, 2, 4, 7], [1, 4, 5, 7], [2, 4, 6, 7]])
+    X = V[T]
+    vol = np.einsum("ij,ij->i", np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]), X[:, 3] - X[:, 0])
+    T[vol < 0] = T[vol < 0][:, [0, 2, 1, 3]]
+    return V, T
+
+
+# ---------------------------------------------------------------------- the cases
+# Each builds its input in the folder and returns (arguments before -o, regexes the error line must match).
+def missing_mesh(d):
+    return [d / "nope.obj", "--handles", corner_rig(d)], [r"nope\.obj", r"No such file|cannot read"]
+
+
+def missing_rig(d):
+    return [square_mesh(d), "--handles", d / "nope.tgf"], [r"nope\.tgf", r"No such file|cannot read"]
+
+
+def unknown_extension(d):
+    (d / "shape.xyz").write_text("0 0 0\n")
+    return [d / "shape.xyz", "--handles", corner_rig(d)], [r"shape\.xyz", r"unknown mesh format '\.xyz'"]
+
+
+def malformed_obj(d):
+    (d / "bad.obj").write_text("v 0 0 0\nv 1 0 0\n# a comment\nv 1 x 0\nf 1 2 3\n")
+    return [d / "bad.obj", "--handles", corner_rig(d)], [re.escape(f"{d / 'bad.obj'}:4:"), r"'1 x 0'"]
+
+
+def malformed_obj_face(d):
+    (d / "badf.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n")
+    return [d / "badf.obj", "--handles", corner_rig(d)], [re.escape(f"{d / 'badf.obj'}:4:"), r"3 vertex indices"]
+
+
+def binary_garbage_obj(d):
+    (d / "garbage.obj").write_bytes(b"v 0 0 0\nv 1 0 0\nv \x00\x1b[31m\xff 1\nf 1 2 3\n")
+    return [d / "garbage.obj", "--handles", corner_rig(d)], [re.escape(f"{d / 'garbage.obj'}:3:"), r"\\x00"]
+
+
+def obj_index_out_of_range(d):
+    (d / "range.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 3 9\n")
+    return [d / "range.obj", "--handles", corner_rig(d)], [re.escape(f"{d / 'range.obj'}:5:"), r"vertex 9"]
+
+
+def malformed_tgf(d):
+    (d / "bad.tgf").write_text("1 0 0 0\n2 1 one 0\n#\n#\n")
+    return [square_mesh(d), "--handles", d / "bad.tgf"], [re.escape(f"{d / 'bad.tgf'}:2:"), r"'2 1 one 0'"]
+
+
+def tgf_edge_out_of_range(d):
+    (d / "edge.tgf").write_text("1 0 0 0\n2 1 1 0\n#\n1 2\n1 5\n#\n")
+    return [square_mesh(d), "--handles", d / "edge.tgf"], [re.escape(f"{d / 'edge.tgf'}:5:"), r"joint 5",
+                                                           r"1\.\.2"]
+
+
+def nan_coordinate(d):
+    (d / "nan.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n")
+    return [d / "nan.obj", "--handles", corner_rig(d)], [r"nan\.obj", r"NaN", r"vertex 2"]
+
+
+def nan_joint(d):
+    (d / "nan.tgf").write_text("1 0 0 0\n2 nan 1 0\n#\n#\n")
+    return [square_mesh(d), "--handles", d / "nan.tgf"], [r"nan\.tgf", r"NaN", r"joint 1"]
+
+
+def degenerate_triangle(d):
+    V = np.vstack([UNIT_SQUARE_V, [[2., 0, 0]]])
+    write_mesh(d / "degen.obj", V, F=np.vstack([UNIT_SQUARE_F, [[0, 1, 4]]]))
+    return [d / "degen.obj", "--handles", corner_rig(d)], [r"degen\.obj", r"degenerate", r"element 2"]
+
+
+def inverted_tet(d):
+    V, T = cube_tets()
+    T[3] = T[3][[1, 0, 2, 3]]
+    write_mesh(d / "inv.mesh", V, T=T)
+    write_tgf(d / "c.tgf", [[0., 0, 0], [1, 1, 1]])
+    return [d / "inv.mesh", "--handles", d / "c.tgf"], [r"inv\.mesh", r"inverted", r"element 3"]
+
+
+def open_surface(d):
+    V, F = sphere_surface(60)
+    write_mesh(d / "open.obj", V, F=F[1:])
+    write_tgf(d / "o.tgf", [[0., 0, 0]])
+    return [d / "open.obj", "--handles", d / "o.tgf"], [r"open\.obj", r"not closed", r"tet"]
+
+
+def point_outside_2d(d):
+    write_tgf(d / "far.tgf", [[0., 0, 0], [3, 0.5, 0]])
+    # The nearest vertex of the square to (3, 0.5) is a corner, sqrt(4 + 0.25) away.
+    distance = f"{np.hypot(2.0, 0.5):.6g}"
+    return [square_mesh(d), "--handles", d / "far.tgf"], [r"far\.tgf", r"point handle", re.escape(distance)]
+
+
+def point_outside_3d_surface(d):
+    case = surface_case(d)
+    write_tgf(d / "far.tgf", [[0., 0, 0], [0, 0, 2]])
+    return [case.mesh, "--handles", d / "far.tgf"], [r"far\.tgf", r"outside", r"joint 1"]
+
+
+def points_on_one_vertex(d):
+    write_tgf(d / "same.tgf", [[0., 0, 0], [1, 1, 0], [1e-9, 0, 0]])
+    return [square_mesh(d), "--handles", d / "same.tgf"], [r"same\.tgf", r"share mesh vertex 0"]
+
+
+def zero_length_bone(d):
+    write_tgf(d / "zero.tgf", [[0.5, 0.5, 0], [0.5, 0.5, 0]], bones=[[0, 1]])
+    return [square_mesh(d), "--handles", d / "zero.tgf"], [r"zero\.tgf", r"bone 0", r"zero length"]
+
+
+def rig_without_joints(d):
+    (d / "empty.tgf").write_text("#\n1 2\n#\n")
+    return [square_mesh(d), "--handles", d / "empty.tgf"], [re.escape(f"{d / 'empty.tgf'}:1:"), r"no joint"]
+
+
+def empty_rig_file(d):
+    (d / "empty.tgf").write_text("")
+    return [square_mesh(d), "--handles", d / "empty.tgf"], [r"empty\.tgf", r"no joint"]
+
+
+def partition_of_unity_harmonic(d):
+    return ([square_mesh(d), "--handles", corner_rig(d), "--method", "harmonic", "--partition-of-unity"],
+            [r"--partition-of-unity", r"harmonic"])
+
+
+def raw_biharmonic(d):
+    return ([square_mesh(d), "--handles", corner_rig(d), "--method", "biharmonic", "--raw"],
+            [r"--raw", r"biharmonic"])
+
+
+def remesh_3d(d):
+    case = surface_case(d)
+    return [case.mesh, "--handles", case.rig, "--remesh"], [r"--remesh", r"2-D"]
+
+
+def tetgen_switches_without_p(d):
+    # TetGen itself would crash the process on these (segmentation fault), so bbw refuses them.
+    case = surface_case(d)
+    return [case.mesh, "--handles", case.rig, "--tetgen", "z"], [r"--tetgen 'z'", r"'p'"]
+
+
+def tetgen_help_switch(d):
+    case = surface_case(d)
+    return [case.mesh, "--handles", case.rig, "--tetgen", "pq2Yh"], [r"--tetgen 'pq2Yh'"]
+
+
+def malformed_ply(d):
+    (d / "bad.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\nend_header\n0 0\n\xff\n")
+    return [d / "bad.ply", "--handles", corner_rig(d)], [r"bad\.ply"]
+
+
+def unknown_weights_format(d):
+    return [square_mesh(d), "--handles", corner_rig(d), "--json", d / "r.json"], [r"out\.txt", r"'\.txt'"]
+
+
+def tets_to_a_surface_format(d):
+    # Found only after the solve (the domain is made of tetrahedra): still nothing may be written.
+    case = surface_case(d)
+    return ([case.mesh, "--handles", case.rig, "--volume", d / "vol.obj", "--json", d / "r.json"],
+            [r"vol\.obj", r"tetrahedra"])
+
+
+def volume_overwrites_the_mesh(d):
+    case = square_case(d)
+    return [case.mesh, "--handles", case.rig, "--volume", case.mesh], [r"--volume", r"input mesh"]
+
+
+def volume_weights_are_the_output(d):
+    case = square_case(d)
+    return [case.mesh, "--handles", case.rig, "--volume", d / "out.mesh"], [r"out\.dmat", r"both write"]
+
+
+CASES = [missing_mesh, missing_rig, unknown_extension, malformed_obj, malformed_obj_face, binary_garbage_obj,
+         obj_index_out_of_range,
+         malformed_tgf, tgf_edge_out_of_range, nan_coordinate, nan_joint, degenerate_triangle, inverted_tet,
+         open_surface, point_outside_2d, point_outside_3d_surface, points_on_one_vertex, zero_length_bone,
+         rig_without_joints, empty_rig_file, partition_of_unity_harmonic, raw_biharmonic, remesh_3d,
+         tetgen_switches_without_p, tetgen_help_switch, malformed_ply,
+         unknown_weights_format, tets_to_a_surface_format, volume_overwrites_the_mesh,
+         volume_weights_are_the_output]
+OUTPUT_NAME = {unknown_weights_format: "out.txt"}
+
+
+@pytest.mark.parametrize("quiet", [True, False], ids=["quiet", "verbose"])
+@pytest.mark.parametrize("case", CASES, ids=[c.__name__ for c in CASES])
+def test_bad_input(case, quiet, tmp_path):
+    args, patterns = case(tmp_path)
+    out = tmp_path / OUTPUT_NAME.get(case, "out.dmat")
+    result = invoke(["weights", *args, "-o", out, *(["-q"] if quiet else [])])
+    check_error(result, out, *patterns, quiet=quiet)
+    assert not (tmp_path / "r.json").exists() and not (tmp_path / "vol.obj").exists()
+
+
+def test_missing_output_folder_is_not_created(tmp_path):
+    case = square_case(tmp_path)
+    out = tmp_path / "no" / "such" / "folder" / "w.dmat"
+    result = invoke(["weights", case.mesh, "--handles", case.rig, "-o", out])
+    check_error(result, out, r"does not exist", re.escape(str(tmp_path / "no" / "such" / "folder")), quiet=True)
+    assert not (tmp_path / "no").exists()
+    for flag in ("--json", "--volume"):
+        other = tmp_path / "nowhere" / ("r.json" if flag == "--json" else "v.mesh")
+        result = invoke(["weights", case.mesh, "--handles", case.rig, "-o", tmp_path / "w.dmat", flag, other])
+        check_error(result, tmp_path / "w.dmat", r"does not exist", r"nowhere", quiet=True)
+
+
+def test_failed_run_leaves_an_existing_output_untouched(tmp_path):
+    case = surface_case(tmp_path)
+    out = tmp_path / "w.dmat"
+    out.write_text("previous weights\n")
+    result = invoke(["weights", case.mesh, "--handles", case.rig, "-o", out, "--volume", tmp_path / "v.stl", "-q"])
+    assert result.exit_code == 2 and result.stderr.startswith("bbw: error:")
+    assert out.read_text() == "previous weights\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ball.obj", "ball.tgf", "w.dmat"]
+
+
+def test_bone_partly_outside_a_closed_surface_warns_and_succeeds(tmp_path):
+    case = surface_case(tmp_path)
+    write_tgf(tmp_path / "long.tgf", [[-0.5, 0, 0], [0.5, 0.1, 0], [0, 0, -0.5], [0, 0, 1.5]], bones=[[2, 3]])
+    out = tmp_path / "w.dmat"
+    for _ in range(2):  # the warning shows on every run, not only the first in a process
+        result = invoke(["weights", case.mesh, "--handles", tmp_path / "long.tgf", "-o", out, "-q"])
+        assert result.exit_code == 0, result.output
+        lines = result.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("bbw: warning:"), lines
+        assert re.search(r"bone 0 .*outside", lines[0])
+        W = read_matrix(out)
+        assert W.shape == (len(case.V), 3)
+        np.testing.assert_allclose(W.sum(axis=1), 1.0, atol=1e-12)
+        # The bone's inside part carries its weight: the vertex nearest the tip's inside end (top pole).
+        top = int(np.argmax(case.V[:, 2]))
+        assert W[top, 2] > 0.9
+    result = invoke(["weights", case.mesh, "--handles", tmp_path / "long.tgf", "-o", out])
+    assert [line for line in result.stderr.splitlines() if not PROGRESS_LINE.match(line)] == [lines[0]]
+
+
+def test_click_usage_errors_exit_2(tmp_path):
+    case = square_case(tmp_path)
+    for args in (["weights", case.mesh, "-o", tmp_path / "w.dmat"],  # no --handles
+                 ["weights", case.mesh, "--handles", case.rig, "-o", tmp_path / "w.dmat", "--method", "nope"]):
+        result = invoke(args)
+        assert result.exit_code == 2 and "Traceback" not in result.output
+        assert not (tmp_path / "w.dmat").exists()
+
+
+def test_demo_output_folder_under_a_file(tmp_path):
+    (tmp_path / "file").write_text("")
+    result = invoke(["demo", "-o", tmp_path / "file" / "demo", "-q"])
+    assert result.exit_code == 2
+    assert result.stderr.splitlines() == [result.stderr.strip()]
+    assert result.stderr.startswith("bbw: error:") and "file" in result.stderr

@@ -1,0 +1,78 @@
+"""Every case of ../shared/data/cases.json end to end, against libigl's converged igl.bbw.
+
+Per case: our boundary conditions equal igl.boundary_conditions on the same
+domain; each raw (per-handle) column's energy 1/2 w'Qw is no higher than
+libigl's times (1 + 1e-6); raw weights lie in [0, 1]; normalized rows sum to
+one within 1e-12; every handle has weight 1 on its own vertices.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from bbweights.methods import WeightProblem
+from bbweights.pipeline import compute_weights
+from tests.conftest import DATA, as_igl, igl_or_skip, require_data, shared_cases
+
+CASES = sorted(shared_cases()) or ["(shared data absent)"]
+
+
+def run_case(name: str):
+    case = shared_cases()[name]
+    tet = case.get("tetgen", {})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # bbbunny: 4 bone samples outside the surface are dropped with a warning
+        return compute_weights(DATA / case.get("mesh", case.get("surface")), DATA / case["handles"],
+                               switches=tet.get("switches", "pq2Y"), samples_per_bone=tet.get("samples_per_bone", 10))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", CASES)
+def test_case_against_libigl(name):
+    require_data("cases.json")
+    igl = igl_or_skip()
+    rw = run_case(name)
+    dom, rig, bcs = rw.domain, rw.rig, rw.conditions
+    V, T = dom.vertices, dom.elements.astype(np.int64)
+
+    # Boundary conditions: the same vertices and values as libigl's (which indexes cage edges into P).
+    P = rig.point_handles
+    CE = np.searchsorted(P, rig.cage_edges) if len(rig.cage_edges) else np.zeros((0, 2), np.int64)
+    b_ref, bc_ref = igl.boundary_conditions(as_igl(V), T, as_igl(rig.joints), P.astype(np.int64),
+                                            rig.bones.astype(np.int64) if len(rig.bones) else np.zeros((0, 2), np.int64),
+                                            CE.astype(np.int64), np.zeros((0, 3), np.int64))
+    # libigl accepts a vertex on a bone only within 1e-7 of the segment's parameter range, so at a joint
+    # that the mesh vertex misses by a rounding error it drops some of the bones meeting there (and can
+    # miss a leaf bone's tip). Away from joints the conditions must agree exactly; at a joint ours split
+    # the vertex evenly between every bone that meets there.
+    diag = np.linalg.norm(np.ptp(V, axis=0))
+    at_joint = np.linalg.norm(V[bcs.b][:, None, :] - rig.joints[None, :, :], axis=2).min(axis=1) <= 1e-6 * diag
+    assert np.isin(b_ref, bcs.b).all() and np.isin(np.setdiff1d(bcs.b, b_ref), bcs.b[at_joint]).all()
+    rows = np.searchsorted(bcs.b, b_ref)
+    away = ~at_joint[rows]
+    np.testing.assert_allclose(bcs.bc[rows[away]], bc_ref[away], atol=1e-12)
+    p = len(rig.point_handles)
+    for r in np.flatnonzero(at_joint):
+        j = np.argmin(np.linalg.norm(rig.joints - V[bcs.b[r]], axis=1))
+        bones = np.flatnonzero((rig.bones == j).any(axis=1))
+        if len(bones):
+            expected = np.zeros(rig.n_handles)
+            expected[p + bones] = 1.0 / len(bones)
+            np.testing.assert_allclose(bcs.bc[r], expected, atol=1e-15)
+
+    raw, W = rw.result.raw, rw.result.weights
+    assert rw.result.solver.success
+    assert raw.min() >= 0.0 and raw.max() <= 1.0
+    assert np.abs(W.sum(axis=1) - 1).max() <= 1e-12
+    for col, verts in enumerate(bcs.handle_vertices):
+        interior = verts if len(verts) == 1 else verts[(bcs.bc[np.searchsorted(bcs.b, verts), col] == 1.0)]
+        assert len(interior) and np.all(raw[interior, col] == 1.0), rig.handle_names()[col]
+
+    # Energies against libigl's converged active-set solution on the same problem.
+    W_igl = igl.bbw(V, T, bcs.b.astype(np.int64), bcs.bc)
+    problem = WeightProblem.build(V, T, bcs.b, bcs.bc)
+    ours, theirs = problem.energy(raw), problem.energy(W_igl)
+    assert np.all(ours <= theirs * (1 + 1e-6)), (ours - theirs) / theirs
+    assert rw.weights.shape == (dom.n_input, rig.n_handles)
