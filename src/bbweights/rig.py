@@ -19,21 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ._arrays import index_array
 from .errors import RigError
 
 
-def _index_array(a, name: str, cols: int) -> np.ndarray:
-    if a is None:
-        return np.zeros((0, cols), dtype=np.int64)
-    a = np.asarray(a)
-    if a.size == 0:
-        return np.zeros((0, cols), dtype=np.int64)
-    if a.ndim != 2 or a.shape[1] != cols:
-        raise RigError(f"{name} must have shape (k, {cols}), got {a.shape}")
-    if not np.issubdtype(a.dtype, np.integer):
-        if not np.all(np.isfinite(a)) or np.any(a != np.round(a)):
-            raise RigError(f"{name} must hold integer joint indices")
-    return a.astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -84,10 +73,7 @@ class Rig:
             raise RigError(f"joint {bad} has a NaN or infinite coordinate")
         object.__setattr__(self, "joints", C)
         for name, cols in (("bones", 2), ("cage_edges", 2), ("pseudo_edges", 2), ("cage_faces", 3)):
-            a = _index_array(getattr(self, name), name, cols)
-            if a.size and (a.min() < 0 or a.max() >= len(C)):
-                raise RigError(f"{name} refer to joint {int(a.max() if a.max() >= len(C) else a.min())}, "
-                               f"but the rig has joints 0..{len(C) - 1}")
+            a = index_array(getattr(self, name), name, cols, len(C), error=RigError, what="joint")
             object.__setattr__(self, name, a)
         BE = self.bones
         if len(BE):

@@ -19,15 +19,8 @@ SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
 
 
 def _read_tgf(path):
-    """Minimal .tgf reader for the tests (joints, then edges i j [bone pseudo cage])."""
-    lines = [l.split() for l in Path(path).read_text().splitlines()]
-    cut = [i for i, l in enumerate(lines) if l and l[0] == "#"]
-    C = np.array([[float(x) for x in l[1:4]] for l in lines[:cut[0]] if l])
-    rows = [l for l in lines[cut[0] + 1:cut[1] if len(cut) > 1 else None] if l]
-    E = np.array([[int(l[0]) - 1, int(l[1]) - 1] for l in rows], dtype=int).reshape(-1, 2)
-    flags = np.array([[int(x) for x in (l[2:5] + ["1", "0", "0"][len(l) - 2:])] for l in rows]
-                     ).reshape(-1, 3)
-    return Rig(joints=C, bones=E[flags[:, 0] == 1], cage_edges=E[flags[:, 2] == 1])
+    """The rig of a .tgf file (the reader itself is tested in tests/io)."""
+    return Rig.from_file(path)
 
 
 def _edges(F):

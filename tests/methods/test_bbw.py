@@ -26,7 +26,7 @@ def test_bounds_interpolation_and_rows(character):
     assert r.raw.min() >= 0.0 and r.raw.max() <= 1.0
     np.testing.assert_array_equal(r.raw[bcs.b], bcs.bc)
     assert np.abs(r.weights.sum(axis=1) - 1).max() <= 1e-12
-    assert r.solver.success and np.all(r.solver.duality_gap <= 1e-8)
+    assert r.solver.success and np.all(r.solver.duality_gap <= BoxQPOptions().gap_tol)
     # The bounds matter here: the unconstrained biharmonic weights leave [0, 1].
     unc = biharmonic_weights(V, F, bcs.b, bcs.bc).weights
     assert unc.min() < -1e-3

@@ -32,12 +32,13 @@ def test_random_problems_match_clarabel(seed):
     res = solve_box_qp(H, F, 0.0, 1.0)
     assert res.status is QPStatus.SOLVED and res.success
     assert res.x.min() >= 0.0 and res.x.max() <= 1.0
-    assert np.all(res.duality_gap <= 1e-8)
+    assert np.all(res.duality_gap <= BoxQPOptions().gap_tol)
     for j in range(F.shape[1]):
         ref = solve_qp(H, F[:, j], lo=0.0, hi=1.0, backend="clarabel", tol=1e-10)
         assert ref.success
-        # Ours is exact on its active set: never worse than the interior-point answer.
-        assert res.objective[j] <= ref.objective[0] + 1e-8 * abs(ref.objective[0])
+        # Ours is certified within gap_tol of the optimum, so never worse than the interior-point answer
+        # by more than that.
+        assert res.objective[j] <= ref.objective[0] + BoxQPOptions().gap_tol * abs(ref.objective[0])
         assert res.objective[j] >= ref.objective[0] - 1e-6 * abs(ref.objective[0])
         assert np.abs(res.x[:, j] - ref.x[:, 0]).max() < 1e-4
 

@@ -26,6 +26,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .._arrays import index_array
 from .._optional import require
 from ..errors import FormatError, MeshError
 
@@ -37,21 +38,7 @@ PathLike = str | os.PathLike
 # ---------------------------------------------------------------------------- data
 def _index_block(a, name: str, cols: int, n_vertices: int) -> np.ndarray:
     """(k, cols) int64 copy of ``a``; None or empty gives (0, cols). Raises MeshError."""
-    if a is None:
-        return np.zeros((0, cols), dtype=np.int64)
-    a = np.asarray(a)
-    if a.size == 0:
-        return np.zeros((0, cols), dtype=np.int64)
-    if a.ndim != 2 or a.shape[1] != cols:
-        raise MeshError(f"{name} must have shape (k, {cols}), got {a.shape}")
-    if not np.issubdtype(a.dtype, np.integer):
-        if not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)) or np.any(a != np.round(a)):
-            raise MeshError(f"{name} must hold integer vertex indices, got dtype {a.dtype} with non-integer values")
-    a = a.astype(np.int64)
-    lo, hi = int(a.min()), int(a.max())
-    if lo < 0 or hi >= n_vertices:
-        raise MeshError(f"{name} refer to vertex {lo if lo < 0 else hi}, but there are vertices 0..{n_vertices - 1}")
-    return a
+    return index_array(a, name, cols, n_vertices, error=MeshError)
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._arrays import index_array
 from ..errors import FormatError, InputError, MeshError, RigError
 from ..geometry import bounding_box_diagonal
 from ..rig import Rig
@@ -32,17 +33,9 @@ _TET_FACES = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
 # ------------------------------------------------------------------ validation
 
 def _as_index_array(A, name: str, cols: int, n: int | None) -> np.ndarray:
-    A = np.asarray(A)
-    if A.ndim != 2 or A.shape[1] != cols:
-        raise MeshError(f"{name} must have shape (k, {cols}), got {A.shape}")
-    if A.size and not np.issubdtype(A.dtype, np.integer):
-        if not np.all(np.isfinite(A)) or np.any(A != np.round(A)):
-            raise MeshError(f"{name} must hold integer vertex indices, got dtype {A.dtype}")
-    A = A.astype(np.int64, copy=False)
-    if A.size and (A.min() < 0 or (n is not None and A.max() >= n)):
-        bad = int(A.min() if A.min() < 0 else A.max())
-        raise MeshError(f"{name} refer to vertex {bad}, but there are vertices 0..{(n or 0) - 1}")
-    return A
+    if A is None or np.asarray(A).ndim != 2:
+        raise MeshError(f"{name} must have shape (k, {cols}), got {np.shape(A)}")
+    return index_array(A, name, cols, n, error=MeshError)
 
 
 def _check_inputs(V, F, W, rig: Rig | None, handles, dim: int):
@@ -117,6 +110,29 @@ def _scalar_mappable():
 
 
 # ------------------------------------------------------------------ 2-D
+
+def _style_panel(ax, name: str, lo, hi, pad: float) -> None:
+    """Title, framing and no axes: a weight map is a picture, not a plot."""
+    ax.set_title(name, fontsize=9)
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    for spine in ax.spines.values():
+        spine.set_visible(False)
+
+
+def _finish(fig, axes, used: int, title, path):
+    """Drop unused panels, add the shared colour bar and title, save when asked."""
+    for ax in axes.flat[used:]:
+        ax.remove()
+    fig.colorbar(_scalar_mappable(), ax=axes.ravel()[:used].tolist(), shrink=0.8, label="weight")
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)
+    return fig
+
 
 def _draw_rig_2d(ax, rig: Rig, column: int) -> None:
     import matplotlib.patheffects as pe
@@ -217,21 +233,8 @@ def plot_weights_2d(V: np.ndarray, F: np.ndarray, W: np.ndarray, rig: Rig | None
             ax.tricontour(tri, w, levels=inside, colors="white", linewidths=0.6, alpha=0.7)
         if rig is not None:
             _draw_rig_2d(ax, rig, int(j))
-        ax.set_title(name, fontsize=9)
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
-        ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
-        for spine in ax.spines.values():
-            spine.set_visible(False)
-    for ax in axes.flat[len(cols):]:
-        ax.remove()
-    fig.colorbar(_scalar_mappable(), ax=axes.ravel()[:len(cols)].tolist(), shrink=0.8, label="weight")
-    if title:
-        fig.suptitle(title)
-    _save(fig, path)
-    return fig
+        _style_panel(ax, name, lo, hi, pad)
+    return _finish(fig, axes, len(cols), title, path)
 
 
 # ------------------------------------------------------------------ 3-D
@@ -353,21 +356,8 @@ def plot_weights_3d(V: np.ndarray, F_surface: np.ndarray, W: np.ndarray, rig: Ri
         if rig is not None:
             _draw_rig_2d(ax, Rig(joints=rig.joints @ R[:2].T, bones=rig.bones, cage_edges=rig.cage_edges,
                                  pseudo_edges=rig.pseudo_edges), int(j))
-        ax.set_title(name, fontsize=9)
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
-        ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
-        for spine in ax.spines.values():
-            spine.set_visible(False)
-    for ax in axes.flat[len(cols):]:
-        ax.remove()
-    fig.colorbar(_scalar_mappable(), ax=axes.ravel()[:len(cols)].tolist(), shrink=0.8, label="weight")
-    if title:
-        fig.suptitle(title)
-    _save(fig, path)
-    return fig
+        _style_panel(ax, name, lo, hi, pad)
+    return _finish(fig, axes, len(cols), title, path)
 
 
 # ------------------------------------------------------------------ meshes
