@@ -33,6 +33,9 @@ def test_random_problems_match_clarabel(seed):
     assert res.status is QPStatus.SOLVED and res.success
     assert res.x.min() >= 0.0 and res.x.max() <= 1.0
     assert np.all(res.duality_gap <= BoxQPOptions().gap_tol)
+    # Run to the active sets' fixed point to compare the solutions themselves, not only energies.
+    tight = solve_box_qp(H, F, 0.0, 1.0, options=BoxQPOptions(gap_tol=0.0))
+    assert tight.success
     for j in range(F.shape[1]):
         ref = solve_qp(H, F[:, j], lo=0.0, hi=1.0, backend="clarabel", tol=1e-10)
         assert ref.success
@@ -40,7 +43,7 @@ def test_random_problems_match_clarabel(seed):
         # by more than that.
         assert res.objective[j] <= ref.objective[0] + BoxQPOptions().gap_tol * abs(ref.objective[0])
         assert res.objective[j] >= ref.objective[0] - 1e-6 * abs(ref.objective[0])
-        assert np.abs(res.x[:, j] - ref.x[:, 0]).max() < 1e-4
+        assert np.abs(tight.x[:, j] - ref.x[:, 0]).max() < 1e-4
 
 
 @pytest.mark.parametrize("seed", range(3))
