@@ -3,8 +3,10 @@
 Each side runs as a whole process, as a user would run it:
   ours:   bbw weights MESH --handles RIG --raw -o W.dmat --json R.json --volume DOMAIN.mesh
   libigl: a Python process that loads the same mesh (the tet mesh ours produced, for a surface that needs
-          tetrahedralizing) and rig, computes igl.boundary_conditions and runs igl.bbw with default settings.
-Then both weight sets are scored with the same energy matrix.
+          tetrahedralizing) and the same boundary conditions, and runs igl.bbw with default settings.
+Both sides solve the identical problem (libigl's own igl.boundary_conditions differs from ours only at
+joints that the mesh misses by a rounding error; see the README), and both weight sets are scored with
+the same energy matrix.
 
     python benchmarks/bbw_vs_libigl.py [--cases NAME ...] [--repeat N]
 
@@ -27,23 +29,16 @@ DATA = ROOT.parent / "shared" / "data"
 
 LIBIGL_SCRIPT = r"""
 import sys, numpy as np, igl
-mesh, tgf, out = sys.argv[1:4]
+mesh, conditions, out = sys.argv[1:4]
 if mesh.endswith('.mesh'):
     V, T, F = igl.readMESH(mesh)
     if T.size == 0:
-        T = F
+        V, T = V[:, :2], F
 else:
     V, T = igl.read_triangle_mesh(mesh)
-text = open(tgf).read().split('#')
-C = np.array([[float(x) for x in l.split()[1:4]] for l in text[0].strip().splitlines()])
-E = [l.split() for l in text[1].strip().splitlines()] if len(text) > 1 and text[1].strip() else []
-flags = [(list(map(int, e[2:5])) + [0, 0, 0])[:3] if len(e) > 2 else [1, 0, 0] for e in E]
-BE = np.array([[int(e[0]) - 1, int(e[1]) - 1] for e, f in zip(E, flags) if f[0] or not any(f)], dtype=np.int64).reshape(-1, 2)
-CEj = np.array([[int(e[0]) - 1, int(e[1]) - 1] for e, f in zip(E, flags) if f[2] and not f[0]], dtype=np.int64).reshape(-1, 2)
-P = np.setdiff1d(np.arange(len(C)), BE.ravel()).astype(np.int64)
-CE = np.searchsorted(P, CEj).astype(np.int64).reshape(-1, 2)
-b, bc = igl.boundary_conditions(V, T.astype(np.int64), C, P, BE, CE, np.zeros((0, 3), np.int64))
-W = igl.bbw(V, T.astype(np.int64), b, bc)
+    V = V[:, :2] if np.ptp(V[:, 2]) == 0 else V
+bcs = np.load(conditions)
+W = igl.bbw(V, T.astype(np.int64), bcs["b"].astype(np.int64), bcs["bc"])
 np.save(out, W)
 """
 
@@ -81,17 +76,19 @@ def main() -> None:
             if tet:
                 cmd += ["--tetgen", tet["switches"].replace("Q", ""), "--samples-per-bone", str(tet["samples_per_bone"])]
             ours = min(run(cmd) for _ in range(args.repeat))
-            # libigl loads the mesh it is given; for a surface that is the tet mesh we produced.
-            igl_mesh = domain if tet else mesh
-            W_igl = tmp / f"{name}-igl.npy"
-            theirs = min(run([sys.executable, "-c", LIBIGL_SCRIPT, str(igl_mesh), str(rig), str(W_igl)])
-                         for _ in range(args.repeat))
             rep = json.loads(report.read_text())
             dom = read_mesh(domain)
             dim = rep["dimension"]
             V = dom.vertices[:, :dim]
             T = dom.tetrahedra if dim == 3 else dom.triangles
-            bcs = boundary_conditions(V, Rig.from_file(rig))
+            bcs = boundary_conditions(V, Rig.from_file(rig), warn_partial=False)
+            conditions = tmp / f"{name}-bc.npz"
+            np.savez(conditions, b=bcs.b, bc=bcs.bc)
+            # libigl loads the mesh it is given; for a surface that is the tet mesh we produced.
+            igl_mesh = domain if tet else mesh
+            W_igl = tmp / f"{name}-igl.npy"
+            theirs = min(run([sys.executable, "-c", LIBIGL_SCRIPT, str(igl_mesh), str(conditions), str(W_igl)])
+                         for _ in range(args.repeat))
             P = WeightProblem.build(V, T, bcs.b, bcs.bc)
             raw = read_matrix(domain.with_suffix(".dmat"))
             Wi = np.load(W_igl)
