@@ -92,7 +92,7 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
         X0 = W0[P.free]
     if partition_of_unity:
         if solver == "pdas":
-            res = solve_simplex_qp(P.H, P.F, x0=X0, progress=progress)
+            res = solve_simplex_qp(P.H, P.F, x0=X0, offset=float(P.fixed_energy.sum()), progress=progress)
         else:
             res = _coupled_reference(P, solver)
     elif solver == "pdas":

@@ -38,7 +38,8 @@ class QPResult:
     objective : (m,) float
         ``1/2 x_j' H x_j + f_j' x_j`` per column.
     max_violation : float
-        Largest constraint violation of ``x`` (bounds and equalities).
+        Largest constraint violation (bounds and equalities) of the last
+        iterate, before the final projection that makes ``x`` feasible.
     kkt_residual : (m,) float
         Scale-free KKT residual per column (see :func:`box_kkt_residual`).
     seconds : float

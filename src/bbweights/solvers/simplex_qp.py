@@ -75,9 +75,32 @@ def _schur_solve(H, factors, free, F, lam0, D, rtol, maxiter):
     return lam, X, it
 
 
+def coupled_duality_gap(H: sp.spmatrix, factor, F: np.ndarray, X: np.ndarray, lam: np.ndarray
+                        ) -> tuple[np.ndarray, float, float]:
+    """Feasible point, its objective and a certified bound on its distance to the coupled optimum.
+
+    As for the box problem (:meth:`~bbweights.solvers.box_qp.BoxQP.duality_gap`):
+    with the row multipliers ``lam`` and ``g_j = H x_j + f_j + lam``, the
+    correctly signed multipliers of the zero entries form a dual point and the
+    remainder ``delta_j`` of ``g_j`` is absorbed with one solve of ``H`` per
+    column::
+
+        d = sum_j (-1/2 x_j'H x_j + x_j'delta_j - 1/2 delta_j' H^-1 delta_j) - lam'1  <=  p*
+    """
+    G = H @ X + F + lam[:, None]
+    delta = np.where((X <= 0) & (G >= 0), 0.0, G)
+    dual = (-0.5 * np.sum(X * (H @ X)) + np.sum(X * delta) - 0.5 * np.sum(delta * factor.solve(delta))
+            - lam.sum())
+    Xf = np.clip(X, 0.0, None)
+    Xf /= Xf.sum(axis=1, keepdims=True)
+    primal = float(quadratic_objective(H, F, Xf).sum())
+    return Xf, primal, max(primal - dual, 0.0)
+
+
 def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 100,
-                     tol_x: float = 1e-9, kkt_tol: float = 1e-8, cg_rtol: float = 1e-13,
-                     linear_solver: str = "cholmod", progress: Progress | None = None) -> QPResult:
+                     tol_x: float = 1e-9, kkt_tol: float = 1e-8, gap_tol: float = 1e-7,
+                     offset: float = 0.0, cg_rtol: float = 1e-13, linear_solver: str = "cholmod",
+                     progress: Progress | None = None) -> QPResult:
     """Solve the coupled partition-of-unity QP (see module docstring).
 
     Parameters
@@ -92,7 +115,13 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     max_iter : int
         Active-set iterations before giving up.
     tol_x, kkt_tol : float
-        Set-test tolerance (in units of x) and required scale-free KKT residual.
+        Set-test tolerance (in units of x) and the scale-free KKT residual
+        that a fixed point of the active sets must reach.
+    gap_tol : float
+        Stop once the certified duality gap (:func:`coupled_duality_gap`) is at
+        most this times the total energy ``|objective + offset|``.
+    offset : float
+        Constant added to the total objective (the energy of the fixed values).
     cg_rtol : float
         Relative residual of the inner conjugate-gradient solves.
     linear_solver : str
@@ -112,8 +141,9 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     F = np.asarray(F, dtype=float)
     n, m = F.shape
     d = H.diagonal()
+    H_factor = factorize(H, backend=linear_solver)  # for the starting point and the duality gap
     if x0 is None:
-        X0 = factorize(H, backend=linear_solver).solve(-F)
+        X0 = H_factor.solve(-F)
         X0 = np.clip(X0, 0, None)
         X0 /= np.maximum(X0.sum(axis=1, keepdims=True), 1e-300)
     else:
@@ -126,6 +156,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     seen = set()
     converged = False
     X = X0
+    gap = np.inf
     for it in range(1, max_iter + 1):
         free = ~fixed
         factors = []
@@ -134,6 +165,11 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
             factors.append(factorize(H[fj][:, fj], backend=linear_solver) if fj.any() else None)
             nfac += int(fj.any())
         lam, X, _ = _schur_solve(H, factors, free, F, lam, free.sum(axis=1).astype(float), cg_rtol, 10 * n)
+        _, primal, gap_abs = coupled_duality_gap(H, H_factor, F, X, lam)
+        gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
+        if gap <= gap_tol:
+            converged = True
+            break
         G = (H @ X + F + lam[:, None]) / d[:, None]
         new_fixed = (free & (X < -tol_x)) | (fixed & (G > -tol_x))
         # A row may not lose all its free entries; keep the one whose multiplier is most negative.
@@ -155,12 +191,12 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     X = np.clip(X, 0.0, None)
     X /= X.sum(axis=1, keepdims=True)
     kkt = box_kkt_residual(H, F, X, 0.0, np.inf, multiplier_offset=np.repeat(lam[:, None], m, axis=1))
-    ok = converged and bool(np.all(kkt <= kkt_tol))
+    ok = converged and (gap <= gap_tol or bool(np.all(kkt <= kkt_tol)))
     status = QPStatus.SOLVED if ok else QPStatus.MAX_ITERATIONS
-    message = ("the KKT test holds" if ok else
-               f"stopped after {it} active-set iterations (KKT residual {kkt.max():.3g}, "
-               f"tolerance {kkt_tol:.3g}{', the active set cycled' if not converged and it < max_iter else ''})")
+    message = ("the optimality test holds" if ok else
+               f"stopped after {it} active-set iterations (relative duality gap {gap:.3g}, KKT residual "
+               f"{kkt.max():.3g}{', the active set cycled' if not converged and it < max_iter else ''})")
     return QPResult(x=X, status=status, message=message, solver="pdas-simplex",
                     iterations=np.full(m, it), factorizations=nfac, objective=quadratic_objective(H, F, X),
                     max_violation=violation, kkt_residual=kkt, seconds=time.perf_counter() - t0,
-                    fallbacks=np.zeros(m, bool))
+                    fallbacks=np.zeros(m, bool), duality_gap=np.full(m, gap))
