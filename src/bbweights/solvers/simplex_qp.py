@@ -123,7 +123,8 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     offset : float
         Constant added to the total objective (the energy of the fixed values).
     cg_rtol : float
-        Relative residual of the inner conjugate-gradient solves.
+        Tightest relative residual of the inner conjugate-gradient solves;
+        early iterations use a looser one, tied to the current gap.
     linear_solver : str
         Factorization backend.
     progress : callable(done, total, message) or None
@@ -164,7 +165,10 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
             fj = free[:, j]
             factors.append(factorize(H[fj][:, fj], backend=linear_solver) if fj.any() else None)
             nfac += int(fj.any())
-        lam, X, _ = _schur_solve(H, factors, free, F, lam, free.sum(axis=1).astype(float), cg_rtol, 10 * n)
+        # Inexact Newton: far from the optimum the inner solve need not be tight (the gap is
+        # certified on whatever iterate it returns); tighten it as the gap closes.
+        rtol = float(np.clip(1e-3 * gap, cg_rtol, 1e-6)) if np.isfinite(gap) else 1e-6
+        lam, X, _ = _schur_solve(H, factors, free, F, lam, free.sum(axis=1).astype(float), rtol, 10 * n)
         _, primal, gap_abs = coupled_duality_gap(H, H_factor, F, X, lam)
         gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
         if gap <= gap_tol:
