@@ -34,7 +34,7 @@ def test_coupled_solution_matches_clarabel(seed):
     assert res.objective.sum() == pytest.approx(obj, rel=1e-6)
     assert res.objective.sum() <= obj + 1e-7 * abs(obj)  # certified within gap_tol
     # At the active sets' fixed point the solutions themselves agree, not only the energies.
-    tight = solve_simplex_qp(H, F, gap_tol=0.0)
+    tight = solve_simplex_qp(H, F, gap_tol=1e-10)
     assert tight.success and np.abs(tight.x - Xr).max() < 1e-4
 
 

@@ -186,10 +186,12 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         if np.array_equal(new_fixed, fixed):
             converged = True
             break
+        # A set met again after exact inner solves is a cycle; after inexact ones it may be progress.
         key = np.packbits(new_fixed).tobytes()
-        if key in seen:
-            break
-        seen.add(key)
+        if rtol <= cg_rtol:
+            if key in seen:
+                break
+            seen.add(key)
         fixed = new_fixed
     violation = float(max(np.max(-X, initial=0.0), np.abs(X.sum(axis=1) - 1).max(initial=0.0)))
     X = np.clip(X, 0.0, None)
