@@ -20,6 +20,11 @@ def require_data(*names: str) -> Path:
     return DATA
 
 
+def shared_file(name: str) -> Path:
+    """The path of one shared data file, or skip the test with the reason."""
+    return require_data(name) / name
+
+
 def shared_cases() -> dict:
     """The cases of ../shared/data/cases.json (empty if the data is absent)."""
     path = DATA / "cases.json"

@@ -18,7 +18,7 @@ from bbweights.fem import (
     mass_matrix,
 )
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+from tests.conftest import DATA
 
 
 def rel_err(A, B) -> float:

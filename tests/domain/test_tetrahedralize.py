@@ -13,7 +13,7 @@ from bbweights.errors import MeshError, RigError
 from bbweights.geometry import bounding_box_diagonal, simplex_signed_volumes
 from bbweights.rig import Rig
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"  # ../shared/data
+from tests.conftest import DATA
 
 BOX_V = np.array([[0, 0, 0], [2, 0, 0], [2, 1, 0], [0, 1, 0],
                   [0, 0, 1], [2, 0, 1], [2, 1, 1], [0, 1, 1]], dtype=float)

@@ -14,7 +14,7 @@ from bbweights.errors import MeshError, RigError
 from bbweights.geometry import bounding_box_diagonal, point_segment_distance, simplex_signed_volumes
 from bbweights.rig import Rig
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"  # ../shared/data
+from tests.conftest import DATA
 SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
 
 

@@ -12,7 +12,7 @@ from bbweights.io import read_dmat, write_dmat
 
 igl = pytest.importorskip("igl")
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+from tests.conftest import DATA
 
 
 def awkward(rows: int, cols: int, seed: int = 0) -> np.ndarray:

@@ -16,17 +16,10 @@ from bbweights.io.mesh import register_format, supported_extensions
 igl = pytest.importorskip("igl")
 meshio = pytest.importorskip("meshio")
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+from tests.conftest import DATA, shared_file
 
 TET_FORMATS = [".mesh", ".msh", ".vtk", ".vtu"]
 SURFACE_FORMATS = [".obj", ".off", ".ply", ".stl"]
-
-
-def shared(name: str) -> Path:
-    p = DATA / name
-    if not p.is_file():
-        pytest.skip(f"shared data file {p} is not available")
-    return p
 
 
 def write(path: Path, text: str) -> Path:
@@ -60,7 +53,7 @@ def corner_sets(V, F):
 @pytest.mark.parametrize("name, n, f, dim", [("woody.obj", 2863, 5478, 2), ("woody-cage.obj", 2649, 5095, 2),
                                              ("big-buck-bunny.obj", 4080, 8156, 3)])
 def test_shared_obj_matches_igl_and_meshio(name, n, f, dim):
-    p = shared(name)
+    p = shared_file(name)
     m = read_mesh(p)
     V, _, _, F, _, _ = igl.readOBJ(str(p))
     np.testing.assert_array_equal(m.vertices, V)
@@ -75,7 +68,7 @@ def test_shared_obj_matches_igl_and_meshio(name, n, f, dim):
 
 @pytest.mark.parametrize("name, n, t", [("hand.mesh", 7234, 29998), ("bunny.mesh", 7676, 36926)])
 def test_shared_medit_matches_igl_and_is_fast(name, n, t):
-    p = shared(name)
+    p = shared_file(name)
     start = time.perf_counter()
     m = read_mesh(p)
     elapsed = time.perf_counter() - start
@@ -89,7 +82,7 @@ def test_shared_medit_matches_igl_and_is_fast(name, n, t):
 
 
 def test_shared_medit_matches_meshio():
-    p = shared("hand.mesh")
+    p = shared_file("hand.mesh")
     m = read_mesh(p)
     ref = meshio.read(p)
     # meshio keeps MeshVersionFormatted 1 coordinates in single precision; we (and libigl) keep doubles.

@@ -11,14 +11,7 @@ from bbweights.errors import FormatError, RigError
 from bbweights.io import TGF, read_tgf, write_tgf
 from bbweights.rig import Rig
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
-
-
-def shared(name: str) -> Path:
-    p = DATA / name
-    if not p.is_file():
-        pytest.skip(f"shared data file {p} is not available")
-    return p
+from tests.conftest import DATA, shared_file
 
 
 def write(path: Path, text: str) -> Path:
@@ -59,7 +52,7 @@ def reference_tgf(path: Path):
     ("bunny-points.tgf", 12, 0, 0, 12),
 ])
 def test_shared_rigs(name, joints, bones, cage, points):
-    p = shared(name)
+    p = shared_file(name)
     t = read_tgf(p)
     C, E, flags = reference_tgf(p)
     assert t.joints.shape == (joints, 3) and t.bones.shape == (bones, 2) and t.cage_edges.shape == (cage, 2)
@@ -75,7 +68,7 @@ def test_shared_rigs(name, joints, bones, cage, points):
 
 
 def test_hand_extra_joint_columns_are_ignored():
-    p = shared("hand.tgf")
+    p = shared_file("hand.tgf")
     first = p.read_text().split("\n")[0].split()
     assert len(first) > 4  # the file really carries extra columns
     np.testing.assert_array_equal(read_tgf(p).joints[0], [float(x) for x in first[1:4]])
