@@ -1,0 +1,284 @@
+"""Solve time and peak memory of our weight solves against the number of vertices.
+
+Domains come from the built-in examples, meshed ever finer with their own rigs embedded:
+
+  2-D: ``character_2d()`` (11 handles) through ``triangulate_outline(..., max_area=a)`` (Triangle,
+       30 degree minimum angle); vertex counts follow about ``0.8 area / a`` once that outgrows the 400 outline points.
+  3-D: ``limb_3d()`` (3 bones) through ``tetrahedralize_surface(..., switches="pq2", max_volume=v)``.
+       The limb surface has 1,986 vertices. With the pipeline's default 'pq2Y' TetGen may not split the
+       surface, so refinement only fills the interior (2,503 vertices unbounded, 24,641 at volume / 1e5,
+       surface still 1,986): real growth, but ever more graded towards a fixed, coarse boundary. Without
+       'Y' TetGen splits surface triangles too (input vertices keep their place and index), so the mesh
+       refines uniformly: 3,047 vertices unbounded (2,439 on the surface), 11,304 at volume / 3e4 (4,152),
+       33,531 at volume / 1e5 (8,241), 95,230 at volume / 3e5. That is what this script uses.
+
+Target sizes follow 1k, 2k, 5k, 10k, 20k, ... up to ``--max-vertices`` (plus the limit itself when the
+series stops below 2/3 of it); the mesh bound for each target is found by a few secant steps in log-log
+space, and a size closer than 15 % to the previous one (the coarsest 3-D mesh has ~3k vertices) is
+dropped. Each solve runs in a fresh Python process on the saved mesh and boundary conditions:
+
+  bbw         bounded_biharmonic_weights(V, T, b, bc)          one box-constrained QP per handle
+  bbw-pou     bounded_biharmonic_weights(..., partition_of_unity=True)   one coupled QP
+  biharmonic  k_harmonic_weights(V, T, b, bc, k=2)             unconstrained, one factorization
+
+"seconds" is the wall time of that call alone inside the child (energy assembly included, meshing
+and process start-up not); "peak MB" is the child's own peak resident set (ru_maxrss, MiB), which
+includes the interpreter, numpy/scipy and the loaded inputs -- "base MB" is that peak just before the
+call. The per-handle "bbw" solve forks worker processes (one per core, at most one per handle) once
+``H.nnz * handles`` exceeds 2e6 (BoxQP's default ``workers=None``): its columns are then solved there,
+in parallel, and the child's own peak drops. "worker MB" is the largest worker's peak (RUSAGE_CHILDREN
+of the child; '-' where none ran); a forked worker shares the child's pages, so the two do not add up.
+The plot's memory panel shows the larger of the two, the biggest single process. Once a run exceeds
+``--timeout`` (whole child process), the larger sizes of that solve in that dimension are skipped.
+
+    python benchmarks/scaling.py [--dims 2 3] [--solves bbw bbw-pou biharmonic]
+                                 [--max-vertices N [N3]] [--timeout S] [--plot PATH]
+
+The defaults (12,000 vertices in 2-D, 8,000 in 3-D, 300 s) took 4-5 minutes on two cores.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+SOLVES = ("bbw", "bbw-pou", "biharmonic")
+DEFAULT_MAX_VERTICES = {2: 12_000, 3: 8_000}
+TETGEN_SWITCHES = "pq2"
+# Sizes nearer than this (relative) to the previous one are dropped, and a calibrated mesh this
+# close to its target is accepted.
+SIZE_TOLERANCE = 0.15
+
+CHILD_SCRIPT = r"""
+import json, resource, sys, time
+import numpy as np
+from bbweights.methods import bounded_biharmonic_weights, k_harmonic_weights
+
+inputs, solve, out = sys.argv[1:4]
+# ru_maxrss is KiB on Linux, bytes on macOS.
+unit = 1.0 / 1024 ** 2 if sys.platform == "darwin" else 1.0 / 1024
+with np.load(inputs) as d:
+    V, T, b, bc = d["V"], d["T"], d["b"], d["bc"]
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * unit
+t = time.perf_counter()
+if solve == "biharmonic":
+    r = k_harmonic_weights(V, T, b, bc, k=2)
+else:
+    r = bounded_biharmonic_weights(V, T, b, bc, partition_of_unity=solve == "bbw-pou")
+seconds = time.perf_counter() - t
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * unit
+# The per-handle solve may fork worker processes (they are joined by now): the largest one's peak.
+workers = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * unit
+with open(out, "w") as f:
+    json.dump({"seconds": seconds, "peak_mb": peak, "base_mb": base, "worker_mb": workers}, f)
+"""
+
+
+def target_sizes(limit: int) -> list[int]:
+    """1k, 2k, 5k, 10k, ... up to ``limit``, plus ``limit`` when the series ends below 2/3 of it."""
+    sizes, decade = [], 1000
+    while decade <= limit:
+        sizes += [s for s in (decade, 2 * decade, 5 * decade) if s <= limit]
+        decade *= 10
+    if not sizes or 1.5 * sizes[-1] < limit:
+        sizes.append(limit)
+    return sizes
+
+
+def calibrate(make, target: int, guess: float, tries: int = 6):
+    """The mesh from ``make(bound)`` whose vertex count is nearest ``target``, by secant steps in log-log."""
+    best, last = None, None
+    bound = guess
+    for _ in range(tries):
+        mesh = make(bound)
+        n = len(mesh[0])
+        if best is None or abs(math.log(n / target)) < abs(math.log(len(best[0]) / target)):
+            best = mesh
+        if abs(n / target - 1) <= SIZE_TOLERANCE / 2:
+            break
+        # Vertex count ~ bound^slope with slope about -1; flatter near the coarsest mesh.
+        slope = -1.0
+        if last is not None and last[0] != bound and last[1] != n:
+            slope = math.log(n / last[1]) / math.log(bound / last[0])
+        slope = min(max(slope, -1.5), -0.2)
+        last = (bound, n)
+        bound *= (target / n) ** (1 / slope)
+    return best
+
+
+def domains(dim: int, limit: int):
+    """Yield ``(V, T, rig)`` meshes of the dimension's example, growing towards ``limit`` vertices."""
+    from bbweights.domain import tetrahedralize_surface, triangulate_outline
+    from bbweights.examples import character_2d, limb_3d
+    from bbweights.geometry import simplex_signed_volumes
+
+    if dim == 2:
+        ex = character_2d()
+
+        def make(bound):
+            return triangulate_outline(ex.outline, rig=ex.rig, max_area=bound)
+        V, F = make(None)
+        measure = float(simplex_signed_volumes(V, F).sum())
+        coarsest, per_vertex = None, 0.8  # vertices ~ 0.8 area / max_area
+    else:
+        ex = limb_3d()
+
+        def make(bound):
+            m = tetrahedralize_surface(ex.vertices, ex.faces, ex.rig, switches=TETGEN_SWITCHES,
+                                       max_volume=bound)
+            return m.vertices, m.tetrahedra
+        coarsest = make(None)
+        measure = float(simplex_signed_volumes(*coarsest).sum())
+        per_vertex = 0.33  # vertices ~ 0.33 volume / max_volume beyond the unbounded mesh
+    previous = 0
+    for target in target_sizes(limit):
+        if coarsest is not None and len(coarsest[0]) >= (1 - SIZE_TOLERANCE) * target:
+            mesh = coarsest  # no volume bound: TetGen's quality refinement alone
+        else:
+            mesh = calibrate(make, target, per_vertex * measure / target)
+        n = len(mesh[0])
+        if n > (1 + SIZE_TOLERANCE) * limit or n < (1 + SIZE_TOLERANCE) * previous:
+            continue
+        previous = n
+        yield mesh[0], mesh[1], ex.rig
+
+
+def run_solve(inputs: Path, solve: str, timeout: float) -> dict:
+    """One solve in a fresh interpreter; its figures, or ``{"status": "timed out" | "failed: ..."}``."""
+    out = inputs.with_name(f"{inputs.stem}-{solve}.json")
+    try:
+        proc = subprocess.run([sys.executable, "-c", CHILD_SCRIPT, str(inputs), solve, str(out)],
+                              capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"status": "timed out"}
+    if proc.returncode != 0:
+        lines = proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"]
+        return {"status": "failed", "error": lines[-1]}
+    return {"status": "ok", **json.loads(out.read_text())}
+
+
+def print_table(rows: list[dict], timeout: float) -> None:
+    head = (f"{'dim':>3} {'vertices':>8} {'elements':>8} {'handles':>7} {'solve':<10} {'seconds':>9} "
+            f"{'peak MB':>8} {'base MB':>8} {'worker MB':>9}")
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        left = f"{r['dim']:>3} {r['vertices']:>8} {r['elements']:>8} {r['handles']:>7} {r['solve']:<10}"
+        if r["status"] == "ok":
+            workers = f"{r['worker_mb']:>9.0f}" if r["worker_mb"] > 0 else f"{'-':>9}"
+            print(f"{left} {r['seconds']:>9.3f} {r['peak_mb']:>8.0f} {r['base_mb']:>8.0f} {workers}")
+        elif r["status"] == "timed out":
+            print(f"{left} {'timed out':>9} (> {timeout:g} s)")
+        elif r["status"] == "skipped":
+            print(f"{left} {'skipped':>9} (a smaller size timed out)")
+        else:
+            print(f"{left} {'failed':>9} {r['error']}")
+    print("\nfitted exponent p in seconds ~ vertices^p (least squares over the completed sizes):")
+    for dim in sorted({r["dim"] for r in rows}):
+        for solve in SOLVES:
+            done = [r for r in rows if r["dim"] == dim and r["solve"] == solve and r["status"] == "ok"]
+            if len(done) >= 2:
+                p = np.polyfit(np.log([r["vertices"] for r in done]), np.log([r["seconds"] for r in done]), 1)[0]
+                print(f"  {dim}-D {solve:<10} p = {p:.2f}  ({len(done)} sizes)")
+
+
+def plot(rows: list[dict], path: Path, timeout: float) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 4.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax_t, ax_m = fig.subplots(1, 2)
+    colors = {"bbw": "tab:blue", "bbw-pou": "tab:red", "biharmonic": "tab:green"}
+    styles = {2: ("-", "o"), 3: ("--", "s")}
+    for dim in sorted({r["dim"] for r in rows}):
+        line, marker = styles[dim]
+        for solve in SOLVES:
+            sel = [r for r in rows if r["dim"] == dim and r["solve"] == solve]
+            done = [r for r in sel if r["status"] == "ok"]
+            late = [r["vertices"] for r in sel if r["status"] == "timed out"]
+            if late:
+                ax_t.plot(late, [timeout] * len(late), linestyle="none", marker="x", markersize=9,
+                          color=colors[solve])
+            if done:
+                x = [r["vertices"] for r in done]
+                kw = dict(color=colors[solve], linestyle=line, marker=marker, label=f"{dim}-D {solve}")
+                ax_t.plot(x, [r["seconds"] for r in done], **kw)
+                # A forked worker may outgrow the process that forked it: show the larger.
+                ax_m.plot(x, [max(r["peak_mb"], r["worker_mb"]) for r in done], **kw)
+    if any(r["status"] == "timed out" for r in rows):
+        ax_t.axhline(timeout, color="0.6", linewidth=0.8, linestyle=":")
+        ax_t.annotate(f"timeout {timeout:g} s (x: timed out)", (0.02, 0.97), xycoords="axes fraction",
+                      va="top", fontsize=8, color="0.4")
+    panels = ((ax_t, "solve seconds", "Solve time"),
+              (ax_m, "peak RSS (MiB)", "Peak memory (largest single process)"))
+    for ax, label, title in panels:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("vertices")
+        ax.set_ylabel(label)
+        ax.set_title(title)
+        ax.grid(True, which="both", alpha=0.3)
+    ax_t.legend(fontsize=8)
+    fig.savefig(path, dpi=120)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dims", nargs="+", type=int, choices=(2, 3), default=[2, 3])
+    ap.add_argument("--solves", nargs="+", choices=SOLVES, default=list(SOLVES))
+    ap.add_argument("--max-vertices", nargs="+", type=int, metavar="N",
+                    help="largest mesh: one value for every dimension, or two for 2-D and 3-D "
+                         f"(default {DEFAULT_MAX_VERTICES[2]} and {DEFAULT_MAX_VERTICES[3]})")
+    ap.add_argument("--timeout", type=float, default=300.0,
+                    help="seconds per run; larger sizes of a solve are skipped after one exceeds it")
+    ap.add_argument("--plot", default="scaling.png", help="PNG to write ('' for none)")
+    args = ap.parse_args()
+    limits = dict(DEFAULT_MAX_VERTICES)
+    if args.max_vertices:
+        if len(args.max_vertices) > 2 or min(args.max_vertices) < 100:
+            ap.error("--max-vertices takes one or two values of at least 100")
+        limits = {2: args.max_vertices[0], 3: args.max_vertices[-1]}
+    if args.timeout <= 0:
+        ap.error("--timeout must be positive")
+    from bbweights.errors import BBWError
+    from bbweights.rig import boundary_conditions
+
+    start = time.perf_counter()
+    rows: list[dict] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for dim in args.dims:
+            late: set[str] = set()
+            try:
+                meshes = list(domains(dim, limits[dim]))
+            except BBWError as exc:
+                print(f"{dim}-D meshing failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+                continue
+            for V, T, rig in meshes:
+                bcs = boundary_conditions(V, rig, warn_partial=False)
+                inputs = Path(tmp) / f"d{dim}-n{len(V)}.npz"
+                np.savez(inputs, V=V, T=T, b=bcs.b, bc=bcs.bc)
+                for solve in args.solves:
+                    row = dict(dim=dim, vertices=len(V), elements=len(T), handles=bcs.bc.shape[1], solve=solve)
+                    row.update({"status": "skipped"} if solve in late else run_solve(inputs, solve, args.timeout))
+                    if row["status"] == "timed out":
+                        late.add(solve)
+                    rows.append(row)
+                    what = f"{row['seconds']:.2f} s" if row["status"] == "ok" else row["status"]
+                    print(f"  {dim}-D {len(V):>7} vertices {solve:<10} {what}", file=sys.stderr, flush=True)
+    print_table(rows, args.timeout)
+    if args.plot:
+        plot(rows, Path(args.plot), args.timeout)
+        print(f"\nplot written to {args.plot}")
+    print(f"total {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
