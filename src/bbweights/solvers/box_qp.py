@@ -205,8 +205,9 @@ class BoxQP:
         m = F.shape[1]
         workers = self.options.workers
         if workers is None:
-            # Forking costs tens of milliseconds; only worth it for problems of a second or more.
-            workers = min(os.cpu_count() or 1, m) if self.H.nnz * m > 2_000_000 else 1
+            # Forking costs a few tens of milliseconds: measured, it already pays for woody-sized 2-D
+            # problems (3.6 s -> 1.8 s on two cores) and for the demo's 0.2 s one; tiny ones stay here.
+            workers = min(os.cpu_count() or 1, m) if self.H.nnz * m > 100_000 else 1
         args = [(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j]) for j in range(m)]
         if workers <= 1 or "fork" not in mp.get_all_start_methods():
             for j, a in enumerate(args):
