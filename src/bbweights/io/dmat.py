@@ -23,7 +23,7 @@ from itertools import chain
 import numpy as np
 
 from ..errors import FormatError, InputError
-from .mesh import _atomic_write, _shown, _write_text
+from .mesh import _atomic_write, _floats, _shown, _write_text
 
 __all__ = ["read_dmat", "write_dmat"]
 
@@ -115,17 +115,7 @@ def read_dmat(path: str | os.PathLike) -> np.ndarray:
         extra = int(np.searchsorted(np.cumsum(per_line), expected, side="right"))
         raise FormatError(f"expected rows * cols = {rows} * {cols} = {expected} values after the header, "
                           f"found {len(flat)}; the first extra one is here", path, extra + 2)
-    try:
-        values = np.array(flat, dtype=np.float64)
-    except ValueError:
-        values = None
-    if values is None:
-        for i, row in enumerate(tokens):
-            for t in row:
-                try:
-                    float(t)
-                except ValueError:
-                    raise FormatError(f"expected a number, found '{_shown(t)}'", path, i + 2) from None
+    values = _floats(tokens, path, range(2, len(tokens) + 2))
     return np.ascontiguousarray(values.reshape(cols, rows).T)
 
 

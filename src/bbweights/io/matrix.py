@@ -11,14 +11,13 @@ Matrices are float64 and 2-D: a 1-D array is one column.
 from __future__ import annotations
 
 import os
-from itertools import chain
 from typing import Callable
 
 import numpy as np
 
 from ..errors import FormatError, InputError
 from .dmat import read_dmat, write_dmat
-from .mesh import _atomic_write, _format_rows, _read_text, _shown, _split_extension, _write_text
+from .mesh import _atomic_write, _floats, _format_rows, _read_text, _split_extension, _write_text
 
 __all__ = ["read_matrix", "write_matrix"]
 
@@ -68,18 +67,8 @@ def _read_csv(path: str) -> np.ndarray:
         k = int(wrong[0])
         raise FormatError(f"expected {int(widths[0])} comma-separated values as on the first row, "
                           f"found {int(widths[k])}", path, at[k] + 1)
-    try:
-        # float() ignores the surrounding blanks; an empty field fails it.
-        values = np.array(list(chain.from_iterable(rows)), dtype=np.float64)
-    except ValueError:
-        values = None
-    if values is None:
-        for k, row in enumerate(rows):
-            for t in row:
-                try:
-                    float(t)
-                except ValueError:
-                    raise FormatError(f"expected a number, found '{_shown(t)}'", path, at[k] + 1) from None
+    # float() ignores the surrounding blanks; an empty field fails it.
+    values = _floats(rows, path, np.asarray(at) + 1)
     return values.reshape(len(rows), int(widths[0]))
 
 

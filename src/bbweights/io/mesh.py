@@ -296,6 +296,24 @@ def _shown(text: str, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def _floats(rows, path: str, lines) -> np.ndarray:
+    """All tokens of ``rows`` (lists of strings) as one float64 array, or FormatError at the first non-number.
+
+    ``lines[i]`` is the 1-based file line of ``rows[i]``.
+    """
+    try:
+        return np.array(list(chain.from_iterable(rows)), dtype=np.float64)
+    except ValueError:
+        pass
+    for row, line in zip(rows, lines):
+        for t in row:
+            try:
+                float(t)
+            except ValueError:
+                raise FormatError(f"expected a number, found '{_shown(t)}'", path, int(line)) from None
+    raise FormatError("expected numbers", path)  # unreachable: some token failed above
+
+
 # ---------------------------------------------------------------------------- OBJ
 _OBJ_V = {"v ", "v\t", "v", "v\r"}
 _OBJ_F = {"f ", "f\t", "f", "f\r"}
