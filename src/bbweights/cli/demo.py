@@ -26,7 +26,7 @@ def demo(output_dir, only, quiet):
     from ..examples import character_2d, limb_3d
     from ..io import MeshData, write_matrix, write_mesh
     from ..pipeline import compute_weights
-    from ..viz import boundary_faces, plot_weights_2d, plot_weights_3d
+    from ..viz import plot_weights_2d, plot_weights_3d
     from .weights import weights_report
 
     from ..errors import FormatError, InputError

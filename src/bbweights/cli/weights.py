@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ._common import Reporter, StagedOutputs, about_file, handle_errors, plain_message, quiet_option
+from ._common import Reporter, StagedOutputs, about_file, handle_errors, quiet_option
 
 # What bbweights.io.write_matrix writes, by extension (the io layer has no public list of them).
 MATRIX_EXTENSIONS = (".csv", ".dmat", ".npy")
@@ -158,7 +158,6 @@ def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_
 
     import numpy as np
 
-    from ..domain import check_closed_surface, validate_mesh
     from ..errors import FormatError, InputError, MeshError, RigError
     from ..io import read_mesh, write_matrix, write_mesh
     from ..pipeline import compute_weights
@@ -183,20 +182,8 @@ def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_
         rig = Rig.from_file(rig_path)
     except RigError as exc:
         raise about_file(exc, rig_path)
-    surface = data.dim == 3 and not data.is_volume
     if remesh and data.dim == 3:
         raise InputError(f"--remesh applies to 2-D triangle meshes only, but {mesh} is 3-D")
-    if surface:
-        # Checked here too (cheap beside TetGen) so that the message says why closedness matters.
-        try:
-            validate_mesh(data.vertices, data.triangles)
-        except MeshError as exc:
-            raise about_file(exc, mesh)
-        try:
-            check_closed_surface(data.vertices, data.triangles)
-        except MeshError as exc:
-            raise MeshError(f"{mesh}: a 3-D surface must be closed to be filled with tetrahedra (or give a "
-                            f"tet mesh): {plain_message(exc)}") from exc
 
     rep = Reporter(quiet)
     t0 = time.perf_counter()

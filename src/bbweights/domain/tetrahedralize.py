@@ -205,7 +205,13 @@ def tetrahedralize_surface(V: np.ndarray, F: np.ndarray, rig=None, switches: str
     if V.shape[1] != 3:
         raise MeshError(f"V must have shape (n, 3) for a surface in space, got {V.shape}")
     validate_mesh(V, F)
-    check_closed_surface(V, F)
+    try:
+        check_closed_surface(V, F)
+    except MeshError as exc:
+        # Keep the argument name in front ("F: ..."), where callers expect it.
+        name, _, detail = str(exc).partition(": ")
+        raise MeshError(f"{name}: a 3-D surface must be closed to be filled with tetrahedra (or give a tet "
+                        f"mesh); {detail}") from exc
     F = np.asarray(F, dtype=np.int64)
     if int(samples_per_bone) != samples_per_bone or samples_per_bone < 0:
         raise RigError(f"samples_per_bone must be a non-negative integer, got {samples_per_bone}")
