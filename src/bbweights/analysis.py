@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .geometry import mesh_edges
+from .geometry import mesh_edges, neighbor_range
 
 if TYPE_CHECKING:
     from .domain import Domain
@@ -58,17 +58,8 @@ def spurious_extrema(T: np.ndarray, W: np.ndarray, b: np.ndarray, tol: float = 1
     W = np.asarray(W, dtype=float)
     if W.ndim == 1:
         W = W[:, None]
-    E = mesh_edges(T)
-    i = np.concatenate([E[:, 0], E[:, 1]])
-    j = np.concatenate([E[:, 1], E[:, 0]])
-    n = len(W)
-    hi = np.full(W.shape, -np.inf)
-    lo = np.full(W.shape, np.inf)
-    np.maximum.at(hi, i, W[j])
-    np.minimum.at(lo, i, W[j])
-    has_nb = np.zeros(n, bool)
-    has_nb[i] = True
-    out = ((W > hi + tol) | (W < lo - tol)) & has_nb[:, None]
+    lo, hi = neighbor_range(mesh_edges(T), W)
+    out = ((W > hi + tol) | (W < lo - tol)) & np.isfinite(hi)
     out[np.asarray(b, dtype=np.int64)] = False
     return out
 

@@ -130,6 +130,36 @@ def mesh_edges(T: np.ndarray) -> np.ndarray:
     return np.unique(E, axis=0)
 
 
+def neighbor_range(E: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest and largest value among each vertex's edge neighbours, per column.
+
+    Parameters
+    ----------
+    E : (e, 2) int
+        Undirected edges (e.g. :func:`mesh_edges`).
+    W : (n, m) float
+        Values at the vertices, one column per function.
+
+    Returns
+    -------
+    lo, hi : (n, m) float
+        ``min`` and ``max`` of ``W[u]`` over the neighbours ``u`` of each
+        vertex; ``+inf`` and ``-inf`` for a vertex without neighbours.
+
+    >>> lo, hi = neighbor_range(np.array([[0, 1], [1, 2]]), np.array([[0.0], [5.0], [2.0]]))
+    >>> lo.ravel().tolist(), hi.ravel().tolist()
+    ([5.0, 0.0, 5.0], [5.0, 2.0, 5.0])
+    """
+    E = np.asarray(E, dtype=np.int64)
+    i = np.concatenate([E[:, 0], E[:, 1]])
+    j = np.concatenate([E[:, 1], E[:, 0]])
+    lo = np.full(W.shape, np.inf)
+    hi = np.full(W.shape, -np.inf)
+    np.minimum.at(lo, i, W[j])
+    np.maximum.at(hi, i, W[j])
+    return lo, hi
+
+
 def boundary_faces(T: np.ndarray, V: np.ndarray | None = None) -> np.ndarray:
     """Boundary triangles of a tet mesh: faces used by exactly one tet, oriented outward.
 

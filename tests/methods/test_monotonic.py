@@ -7,7 +7,7 @@ import triangle
 
 from bbweights.analysis import spurious_extrema
 from bbweights.methods import bounded_biharmonic_weights, monotonic_weights
-from bbweights.methods.monotonic import harmonic_representative, monotonicity_pairs
+from bbweights.methods.monotonic import harmonic_representative, monotonicity_pairs, repair_extrema
 from bbweights.methods.problem import WeightProblem
 from tests.conftest import case_domain, shared_cases
 
@@ -50,42 +50,90 @@ def test_no_spurious_extrema_and_energy_matches_clarabel(k):
     assert ours.solver.success and np.max(ours.solver.kkt_residual) <= 1e-9
     # Clarabel is the reference at k = 2; the triharmonic matrix is too ill-conditioned for it to
     # reach its 1e-10 tolerance, so at k = 3 the checks are the KKT residual and bbw's lower bound.
-    # The energy check is on one pass (normalize=False): the plateau passes of the normalized weights
-    # depend on which entries sit exactly at 1, which a generic solver only approaches.
-    single = monotonic_weights(V, T, b, bc, k=k, problem=P, normalize=False)
-    ref = monotonic_weights(V, T, b, bc, k=k, problem=P, solver="clarabel", normalize=False) if k == 2 else single
+    ref = monotonic_weights(V, T, b, bc, k=k, problem=P, solver="clarabel", normalize=False) if k == 2 else ours
     assert not spurious_extrema(T, ours.raw, b).any()
-    # (Normalizing can still leave one here, at a square's corner vertex with two neighbours.)
+    assert not spurious_extrema(T, ours.weights, b).any()      # normalized and repaired
     assert ours.raw.min() >= 0 and ours.raw.max() <= 1
+    assert ours.weights.min() >= 0 and ours.weights.max() <= 1
     np.testing.assert_array_equal(ours.raw[b], bc)
     np.testing.assert_allclose(ours.weights.sum(axis=1), 1.0, atol=1e-12)
+    # The repair moves little: the weights stay within its largest move of the plain normalization.
+    plain = ours.raw / ours.raw.sum(axis=1, keepdims=True)
+    assert np.abs(ours.weights - plain).max() <= ours.info["repair"]["largest_move"] + 1e-15
     # Our energy is at least as low as the generic solver's, and no lower than feasible allows.
-    assert np.all(single.energy <= ref.energy * (1 + 1e-6) + 1e-12)
-    assert np.all(single.energy >= ref.energy * (1 - 1e-6) - 1e-12)
-    assert not spurious_extrema(T, single.raw, b).any()
-    assert np.all(ours.energy >= single.energy * (1 - 1e-9))     # the plateau passes only add constraints
+    assert np.all(ours.energy <= ref.energy * (1 + 1e-6) + 1e-12)
+    assert np.all(ours.energy >= ref.energy * (1 - 1e-6) - 1e-12)
     # The monotonic energy is an upper bound of bbw's (bbw has fewer constraints).
     bbw = bounded_biharmonic_weights(V, T, b, bc, k=k, problem=P)
     assert np.all(ours.energy >= bbw.energy * (1 - 1e-7))
 
 
+def test_repair_removes_bumps_and_keeps_row_sums():
+    V, T, b, bc = bumpy_square(seed=2)
+    W = monotonic_weights(V, T, b, bc).weights
+    assert not spurious_extrema(T, W, b).any()
+    # Bump a few interior entries of the smallest column above all their neighbours, taking the
+    # amount from the largest column at the same vertex (rows still sum to one).
+    rng = np.random.default_rng(0)
+    inner = np.setdiff1d(np.arange(len(V)), b)
+    rows = rng.choice(inner, 6, replace=False)
+    E = np.vstack([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
+    bumped = W.copy()
+    for i in rows:
+        j, k = np.argmin(W[i]), np.argmax(W[i])
+        nb = np.unique(E[(E == i).any(axis=1)])
+        bump = W[nb[nb != i], j].max() + 1e-4 - W[i, j]
+        bumped[i, j] += bump
+        bumped[i, k] -= bump
+    assert spurious_extrema(T, bumped, b).any()
+    R, info = repair_extrema(bumped, T, b)
+    assert info["left"] == 0 and info["moved"] >= 1
+    assert not spurious_extrema(T, R, b).any()
+    np.testing.assert_allclose(R.sum(axis=1), bumped.sum(axis=1), atol=1e-15)
+    assert R.min() >= 0 and R.max() <= 1
+    changed = np.flatnonzero(np.abs(R - bumped).max(axis=1) > 0)
+    assert set(changed) <= set(rows)                  # only the bumped vertices move
+    assert np.abs(R - bumped).max() <= 1e-4 + 1e-12    # by no more than the bumps
+
+
+def test_repair_reports_what_it_cannot_move():
+    # A single column has nowhere to move its excess: the extremum is reported, not hidden.
+    T = np.array([[0, 1, 2], [1, 3, 2]])
+    W = np.array([[0.0], [0.9], [0.4], [0.5]])
+    R, info = repair_extrema(W, T, b=[0, 3])
+    assert info["left"] == 1 and info["moved"] == 0
+    np.testing.assert_array_equal(R, W)
+
+
 CASES = shared_cases()
 
 
-@pytest.mark.parametrize("name", [n for n in CASES if CASES[n]["dim"] == 2] or ["(no shared data)"])
-def test_shared_2d_cases_have_no_spurious_extrema(name):
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(CASES) or ["(no shared data)"])
+def test_shared_cases_have_no_spurious_extrema(name):
     if name not in CASES:
         pytest.skip("shared test data ../shared/data is absent")
     domain, cond = case_domain(name)
     r = monotonic_weights(domain.vertices, domain.elements, cond.b, cond.bc)
-    assert r.solver.success and not r.solver.fallbacks.any()
+    assert r.solver.success
     assert not spurious_extrema(domain.elements, r.raw, cond.b).any()
     assert not spurious_extrema(domain.elements, r.weights, cond.b).any()      # after normalizing too
     assert r.raw.min() >= 0 and r.raw.max() <= 1
-    assert np.max(r.solver.kkt_residual) <= 1e-9
-    # bbw on the same problem is measured too: its count is what monotonic removes.
-    bbw = bounded_biharmonic_weights(domain.vertices, domain.elements, cond.b, cond.bc)
-    print(name, "bbw spurious extrema:", int(spurious_extrema(domain.elements, bbw.raw, cond.b).sum()))
+    assert r.weights.min() >= 0 and r.weights.max() <= 1
+    np.testing.assert_allclose(r.weights.sum(axis=1), 1.0, atol=1e-12)
+    np.testing.assert_array_equal(r.raw[cond.b], cond.bc)
+    # Our active-set columns are certified by their KKT residual; a column that cycled twice is Clarabel's
+    # (converged, or success would be False), whose polish may not give a residual: it must be feasible.
+    ours = ~r.solver.fallbacks
+    assert np.all(r.solver.kkt_residual[ours] <= 1e-9)
+    assert r.solver.max_violation <= 1e-9
+    assert r.info["repair"]["left"] == 0 and r.info["repair"]["largest_move"] <= 1e-2
+    if CASES[name]["dim"] == 2:
+        # bbw on the same problem is measured too (in 2-D; benchmarks/monotonic_vs_bbw.py has them all):
+        # it has spurious extrema, which monotonic removes, at an energy no lower than bbw's.
+        bbw = bounded_biharmonic_weights(domain.vertices, domain.elements, cond.b, cond.bc)
+        assert spurious_extrema(domain.elements, bbw.raw, cond.b).any()
+        assert np.all(r.energy >= bbw.energy * (1 - 1e-7))
 
 
 def test_3d_limb_with_bones_has_no_spurious_extrema():

@@ -29,7 +29,7 @@ import scipy.sparse as sp
 
 from ..errors import ConvergenceError, InfeasibleError, InputError
 from ..fem import cotangent_laplacian
-from ..geometry import mesh_edges
+from ..geometry import mesh_edges, neighbor_range
 from ..solvers.constrained_qp import ConstrainedQPOptions
 from ..solvers.linalg import factorize
 from ..solvers.result import QPStatus
@@ -146,6 +146,84 @@ def _column_pieces(P: WeightProblem, pairs: np.ndarray, j: int):
     return lo, hi, np.stack([pos[a[both]], pos[c[both]]], 1)
 
 
+def repair_extrema(W: np.ndarray, T: np.ndarray, b: np.ndarray, lo: np.ndarray | float = 0.0,
+                   hi: np.ndarray | float = 1.0, tol: float = 1e-9, max_rounds: int = 50) -> tuple[np.ndarray, dict]:
+    """Move weight between columns at a vertex until no column has a spurious extremum.
+
+    Dividing monotone columns by their row sums can leave a vertex slightly
+    above (or below) all its neighbours in one column. Such an entry is set
+    to its highest (lowest) neighbour's value, and the difference goes to the
+    column at the same vertex with the most room: one whose value can rise
+    (fall) by that much and stay at most its own highest (at least its lowest)
+    neighbour's value and within its bounds. Row sums are kept exactly,
+    handle rows are not touched, and the rounds repeat until no spurious
+    extremum is left or none can be moved.
+
+    Parameters
+    ----------
+    W : (n, m) float
+        Normalized weights.
+    T : (t, d+1) int
+        Triangles or tetrahedra.
+    b : (k,) int
+        Handle vertices (never changed).
+    lo, hi : float or (n, m) float
+        Bounds every entry must keep.
+    tol : float
+        The margin of :func:`bbweights.analysis.spurious_extrema`.
+    max_rounds : int
+
+    Returns
+    -------
+    W : (n, m) float
+        The repaired weights (a copy).
+    info : dict
+        ``moved`` (entries changed), ``largest_move``, ``left`` (spurious
+        extrema that could not be repaired).
+
+    Examples
+    --------
+    >>> T = np.array([[0, 1, 2], [1, 3, 2]])
+    >>> W = np.array([[1.0, 0.0], [0.3, 0.7], [0.5, 0.5], [0.4, 0.6]])  # vertex 1: a minimum of column 0
+    >>> R, info = repair_extrema(W, T, b=[0, 3])
+    >>> R[1].round(12).tolist(), info["left"]
+    ([0.4, 0.6], 0)
+    """
+    W = np.array(W, dtype=float)
+    n = len(W)
+    LO = np.broadcast_to(np.asarray(lo, dtype=float), W.shape)
+    HI = np.broadcast_to(np.asarray(hi, dtype=float), W.shape)
+    E = mesh_edges(T)
+    movable = np.ones(n, bool)
+    movable[np.asarray(b, dtype=np.int64)] = False
+    moved, largest, left = 0, 0.0, 0
+    for _ in range(max_rounds):
+        nlo, nhi = neighbor_range(E, W)
+        ok = np.isfinite(nhi) & movable[:, None]
+        over, under = ok & (W > nhi + tol), ok & (W < nlo - tol)
+        bad = over | under
+        left = int(bad.sum())
+        if not left:
+            break
+        excess = np.where(over, W - nhi, 0.0) - np.where(under, nlo - W, 0.0)  # > 0: take away, < 0: add
+        rows = np.flatnonzero(bad.any(axis=1))
+        at = np.arange(len(rows))
+        j = np.argmax(np.abs(excess[rows]), axis=1)  # one entry per vertex and round
+        d = excess[rows, j]
+        Wr = W[rows]
+        room = np.where(d[:, None] > 0, np.minimum(nhi[rows], HI[rows]) - Wr, Wr - np.maximum(nlo[rows], LO[rows]))
+        room[at, j] = -np.inf
+        k = np.argmax(room, axis=1)
+        can = room[at, k] >= np.abs(d)
+        if not can.any():
+            break
+        W[rows[can], j[can]] -= d[can]
+        W[rows[can], k[can]] += d[can]
+        moved += int(can.sum())
+        largest = max(largest, float(np.abs(d[can]).max()))
+    return W, {"moved": moved, "largest_move": largest, "left": left}
+
+
 def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, *, k: int = 2,
                       normalize: bool = True, solver: str = "pdas", options: ConstrainedQPOptions | None = None,
                       problem: WeightProblem | None = None, constraints: WeightConstraints | None = None,
@@ -158,12 +236,10 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     :func:`harmonic_representative`; then divides the rows by their sums.
 
     The raw columns have no spurious extremum by construction. Dividing by
-    the row sums could bring some back where a column is flat (glued to 1
-    next to its handle) while the sums vary, so with ``normalize`` the other
-    columns are held at 0 wherever one column is 1, and solved again until no
-    new such entry appears (``info["passes"]``). That removes those; it is
-    not a proof for every vertex (:func:`bbweights.analysis.spurious_extrema`
-    counts what is left).
+    the row sums can bring a few back (a column flat or nearly flat where the
+    sums vary); :func:`repair_extrema` then moves each such excess to another
+    column at the same vertex, keeping the row sums, so the normalized weights
+    have none either unless ``info["repair"]["left"]`` says otherwise.
 
     Parameters
     ----------
@@ -192,7 +268,8 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     -------
     WeightsResult
         ``raw`` in [0, 1] with no spurious extremum; ``info["constraints"]``
-        the number of monotonicity constraints per handle.
+        the number of monotonicity constraints per handle, ``info["repair"]``
+        what :func:`repair_extrema` moved after normalizing.
 
     Raises
     ------
@@ -224,33 +301,16 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
         return r
 
     res = solve(cons)
-    passes = 1
-    if normalize:
-        # Where a column is glued to 1 (a plateau beside its handle), the others must be 0, or dividing
-        # by the varying row sums would make the plateau's edge an extremum. Re-solve with those zeros
-        # until no new plateau appears (the columns only lose freedom, so this ends).
-        for passes in range(2, 6):
-            if not res.success:
-                break
-            X = res.x
-            at_one = X >= 1.0 - 1e-12
-            others = (at_one.sum(axis=1, keepdims=True) - at_one) > 0
-            lo = np.stack([c.lo for c in cons], 1)
-            hi = np.stack([c.hi for c in cons], 1)
-            force = others & (lo <= 0.0) & (hi > 0.0)
-            if not force.any():
-                passes -= 1
-                break
-            hi = np.where(force, 0.0, hi)
-            cons = [replace(c, hi=hi[:, j]) for j, c in enumerate(cons)]
-            res = solve(cons, x0=np.minimum(X, hi))
     if not res.success:
         raise ConvergenceError(f"monotonic weights did not converge: {res.message}", result=res)
     raw = P.assemble(res.x)
-    W = normalized_rows(raw, res, error=InfeasibleError) if normalize else raw
+    repair = {"moved": 0, "largest_move": 0.0, "left": 0}
+    W = raw
+    if normalize:
+        W, repair = repair_extrema(normalized_rows(raw, res, error=InfeasibleError), T, P.b)
     return WeightsResult(weights=W, raw=raw, method="monotonic", energy=P.energy(raw),
                          seconds=time.perf_counter() - t0, solver=res,
-                         info={"k": P.k, "constraints": counts, "passes": passes,
+                         info={"k": P.k, "constraints": counts, "repair": repair,
                                "representative": "harmonic (clamped cotangent)"})
 
 
