@@ -24,13 +24,23 @@ biharmonic energy is not). A repeated active set or the iteration cap sends
 that column to the reference interior-point backend (Clarabel), whose
 solution seeds a second active-set pass; the result records which columns
 needed it.
+
+Why each column still takes 8 to 24 steps (measured on the hand, 20 bones):
+the support of a weight grows by about two rings of vertices per step,
+because a vertex held at 0 is freed only when its multiplier, which sees
+two rings of the biharmonic stencil, turns negative. A better start does
+not help: started from the exact final support, grown or shrunk by a
+single ring, the method needs as many steps as from the unconstrained
+solution (254 and 383 in all, against 28 from the exact support), since
+the first solve on a slightly wrong free set dips below zero far inside
+the true support and the removal overshoots. Bertsekas' projected Newton
+method with a line search needed as many. Coarse-to-fine starts would
+therefore not pay either; fewer factorizations per step (low-rank updates)
+or cheaper ones are what remain.
 """
 from __future__ import annotations
 
-import multiprocessing as mp
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Callable
 
@@ -38,16 +48,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from .linalg import factorize
+from .parallel import column_workers, map_columns
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 Progress = Callable[[int, int, str], None]
-
-_WORKER_QP = None  # the BoxQP a forked worker solves columns of
-
-
-def _worker_column(*args):
-    return _WORKER_QP._column(*args)
-
 
 @dataclass(frozen=True)
 class BoxQPOptions:
@@ -203,25 +207,13 @@ class BoxQP:
     def _columns(self, F, LO, HI, X0, offsets):
         """Yield ``(j, column result)`` for every column, in worker processes when that pays."""
         m = F.shape[1]
-        workers = self.options.workers
-        if workers is None:
-            # Forking costs a few tens of milliseconds: measured, it already pays for woody-sized 2-D
-            # problems (3.6 s -> 1.8 s on two cores) and for the demo's 0.2 s one; tiny ones stay here.
-            workers = min(os.cpu_count() or 1, m) if self.H.nnz * m > 100_000 else 1
-        args = [(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j]) for j in range(m)]
-        if workers <= 1 or "fork" not in mp.get_all_start_methods():
-            for j, a in enumerate(args):
-                yield j, self._column(*a)
-            return
-        if self._factor is None:  # the duality gap's factor, computed once and shared with the workers
+        workers = column_workers(self.options.workers, m, self.H.nnz * m)
+        if workers > 1 and self._factor is None:  # the duality gap's factor, computed once for all workers
             self._factor = factorize(self.H, backend=self.options.linear_solver)
-        global _WORKER_QP
-        _WORKER_QP = self  # inherited by the forked workers, never pickled
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
-            futures = {pool.submit(_worker_column, *a): j for j, a in enumerate(args)}
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-        _WORKER_QP = None
+        # Widest starting support first: those columns have the largest free blocks and take longest.
+        order = np.argsort(-(X0 > 1e-6).sum(axis=0), kind="stable")
+        yield from map_columns(lambda j: self._column(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j]),
+                               order, workers)
 
     # ---------------------------------------------------------------- public
     def solve(self, F: np.ndarray, lo=0.0, hi=1.0, x0: np.ndarray | None = None,

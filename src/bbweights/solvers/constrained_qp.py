@@ -45,6 +45,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ..errors import InfeasibleError, InputError, SolverError
 from .linalg import factorize
+from .parallel import column_workers, map_columns
 from .result import QPResult, QPStatus, quadratic_objective
 
 Progress = Callable[[int, int, str], None]
@@ -148,13 +149,17 @@ class ConstrainedQPOptions:
         Reference backend for columns that cycle or hit ``max_iter``
         ("clarabel", "osqp"; None: report the failure).
     linear_solver : str
-        Factorization backend ("cholmod" or "superlu").
+        Factorization backend (see :mod:`bbweights.solvers.linalg`).
+    workers : int or None
+        Processes solving columns side by side; None uses every core when the
+        problem is large enough to gain from it, 1 solves in this process.
     """
 
     max_iter: int = 300
     tol: float = 1e-11
     fallback: str | None = "clarabel"
     linear_solver: str = "cholmod"
+    workers: int | None = None
 
 
 @dataclass(frozen=True)
@@ -459,15 +464,19 @@ class ConstrainedQP:
         infeasible = np.zeros(m, bool)
         nfac = 0
         violation = 0.0
-        for j in range(m):
-            col = self._column(F2[:, j], cons[j], None if x0 is None else np.asarray(x0, float).reshape(self.n, m)[:, j])
+        X0 = None if x0 is None else np.asarray(x0, float).reshape(self.n, m)
+        workers = column_workers(self.options.workers, m, self.H.nnz * m)
+        done = 0
+        for j, col in map_columns(lambda j: self._column(F2[:, j], cons[j], None if X0 is None else X0[:, j]),
+                                  range(m), workers):
             violation = max(violation, cons[j].violation(col.x))
             X[:, j] = np.clip(col.x, cons[j].lo, cons[j].hi) + 0.0
             iters[j], kkt[j], fell[j], ok[j], infeasible[j] = (col.iterations, col.kkt, col.fell_back,
                                                               col.converged, col.infeasible)
             nfac += col.factorizations
+            done += 1
             if progress is not None:
-                progress(j + 1, m, f"column {j + 1}/{m}: {col.iterations} iterations")
+                progress(done, m, f"column {j + 1}/{m}: {col.iterations} iterations")
         if infeasible.any():
             status = QPStatus.INFEASIBLE
             message = f"columns {np.flatnonzero(infeasible).tolist()}: the constraints cannot all hold"

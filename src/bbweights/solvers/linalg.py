@@ -1,10 +1,18 @@
 """Sparse symmetric positive definite factorizations behind one small interface.
 
-The default backend is CHOLMOD through ``cholespy`` (a self-contained wheel, no
-system library needed); scipy's SuperLU is the fallback. Both expose
-``factor.solve(B)`` for a vector or an ``(n, k)`` block of right-hand sides.
+The default backend is CHOLMOD. Two wrappers of it are supported:
+``scikit-sparse`` (built against the system's SuiteSparse and BLAS; about
+twice as fast on our 3-D biharmonic systems, and used when it is installed:
+``pip install -e '.[fast]'`` after ``apt-get install libsuitesparse-dev``) and
+``cholespy`` (a self-contained wheel, always installed). scipy's SuperLU is
+the last resort. All expose ``factor.solve(B)`` for a vector or an ``(n, k)``
+block of right-hand sides.
 """
 from __future__ import annotations
+
+import importlib
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import scipy.sparse as sp
@@ -12,7 +20,47 @@ import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
 
-BACKENDS = ("cholmod", "superlu")
+BACKENDS = ("cholmod", "scikit-sparse", "cholespy", "superlu")
+
+
+def _has_scikit_sparse() -> bool:
+    try:
+        importlib.import_module("sksparse.cholmod")  # installed, and built against a loadable CHOLMOD
+    except ImportError:
+        return False
+    return True
+
+
+HAS_SCIKIT_SPARSE = _has_scikit_sparse()
+
+
+# Debian's CHOLMOD parallelizes with GNU OpenMP, whose thread pool belongs to the thread that started
+# it and does not survive a fork: a worker forked from a thread that has run a factorization hangs in its
+# own first one. So scikit-sparse runs on a helper thread of each process, never on the thread that
+# forks the column workers; a forked child starts its own helper thread.
+_CHOLMOD_THREAD: ThreadPoolExecutor | None = None
+
+
+def _forget_cholmod_thread() -> None:
+    global _CHOLMOD_THREAD
+    _CHOLMOD_THREAD = None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_cholmod_thread)
+
+
+def _on_cholmod_thread(fn):
+    """``fn()``, run on this process's CHOLMOD helper thread."""
+    global _CHOLMOD_THREAD
+    if _CHOLMOD_THREAD is None:
+        _CHOLMOD_THREAD = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bbweights-cholmod")
+    return _CHOLMOD_THREAD.submit(fn).result()
+
+
+def cholmod_wrapper() -> str:
+    """The CHOLMOD wrapper that ``backend="cholmod"`` uses here: "scikit-sparse" or "cholespy"."""
+    return "scikit-sparse" if HAS_SCIKIT_SPARSE else "cholespy"
 
 
 class Factorization:
@@ -22,9 +70,11 @@ class Factorization:
     ----------
     A : (n, n) sparse, symmetric positive definite
         The matrix; only its values at factorization time matter.
-    backend : {"cholmod", "superlu"}
-        ``"cholmod"`` uses cholespy's CHOLMOD (supernodal Cholesky);
-        ``"superlu"`` scipy's LU (slow in 3-D, always available).
+    backend : {"cholmod", "scikit-sparse", "cholespy", "superlu"}
+        ``"cholmod"`` is CHOLMOD's supernodal Cholesky through the fastest
+        wrapper installed (:func:`cholmod_wrapper`); ``"scikit-sparse"`` and
+        ``"cholespy"`` pick one; ``"superlu"`` is scipy's LU (slow in 3-D,
+        always available).
     refine : int
         Steps of iterative refinement per solve. One step recovers the digits
         that a single-precision-sensitive factor loses on ill-conditioned
@@ -47,6 +97,22 @@ class Factorization:
             self._solve = lambda B: np.zeros_like(B)
             return
         if backend == "cholmod":
+            backend = cholmod_wrapper()
+        self.backend = backend
+        if backend == "scikit-sparse":
+            if not HAS_SCIKIT_SPARSE:
+                raise SolverError("the 'scikit-sparse' backend needs scikit-sparse: apt-get install "
+                                  "libsuitesparse-dev, then pip install -e '.[fast]'")
+            from sksparse.cholmod import CholmodError, cholesky
+
+            try:
+                # LL' (supernodal) always: CHOLMOD's simplicial LDL' would accept an indefinite matrix.
+                C = sp.csc_matrix(self.A)
+                self._sk = _on_cholmod_thread(lambda: cholesky(C, mode="supernodal"))
+            except CholmodError as exc:
+                raise SolverError(f"Cholesky factorization failed ({exc}); the matrix is not positive definite") from exc
+            self._solve = self._scikit_sparse_solve
+        elif backend == "cholespy":
             from cholespy import CholeskySolverD, MatrixType
 
             # CHOLMOD reads the lower triangle of a symmetric CSC matrix; give it the full one in COO.
@@ -63,6 +129,9 @@ class Factorization:
             except RuntimeError as exc:
                 raise SolverError(f"LU factorization failed ({exc}); the matrix is singular") from exc
             self._solve = self._lu.solve
+
+    def _scikit_sparse_solve(self, B: np.ndarray) -> np.ndarray:
+        return _on_cholmod_thread(lambda: self._sk(B))
 
     def _cholmod_solve(self, B: np.ndarray) -> np.ndarray:
         B = np.ascontiguousarray(B, dtype=np.float64)

@@ -96,6 +96,9 @@ def solve_qp(P: sp.spmatrix, q: np.ndarray, lo=None, hi=None, A_eq=None, b_eq=No
         settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
         settings.tol_ktratio = 1e-8
         settings.max_iter = max_iter or 200
+        # One thread: Clarabel's thread pool (rayon) does not survive a fork, and our column workers fork;
+        # a worker reaching Clarabel after this process had used it hung. The columns are the parallelism.
+        settings.max_threads = 1
         solver = clarabel.DefaultSolver(sp.triu(P, format="csc"), q, A, bvec, cones, settings)
         sol = solver.solve()
         x = np.asarray(sol.x, dtype=float)

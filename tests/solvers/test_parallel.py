@@ -1,0 +1,61 @@
+"""Columns in forked workers: the same results as in order, and no hang after a factorization here."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+from bbweights.solvers.parallel import MIN_PARALLEL_WORK, column_workers, map_columns
+
+
+def test_map_columns_gives_every_column_what_a_serial_run_gives():
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((40, 7))
+
+    def task(j):
+        return np.linalg.norm(A[:, : j + 1], axis=1)
+
+    serial = dict(map_columns(task, range(7), workers=1))
+    forked = dict(map_columns(task, [6, 0, 3, 1, 5, 2, 4], workers=2))
+    assert sorted(forked) == list(range(7))
+    for j in range(7):
+        np.testing.assert_array_equal(forked[j], serial[j])
+
+
+def test_column_workers():
+    assert column_workers(None, 20, MIN_PARALLEL_WORK) == 1                  # too little work to fork
+    assert column_workers(None, 20, 10 * MIN_PARALLEL_WORK) == min(os.cpu_count() or 1, 20)
+    assert column_workers(8, 3, 0) == 3 and column_workers(0, 3, 0) == 1
+
+
+def test_workers_factorize_and_use_clarabel_after_this_process_did():
+    # GNU OpenMP (under Debian's CHOLMOD) hangs a worker forked from a thread that has factorized, so the
+    # factorizations run on a helper thread; Clarabel's thread pool does not survive a fork either, so it
+    # runs on one thread. A child process with a time limit checks both.
+    script = textwrap.dedent("""
+        import numpy as np, scipy.sparse as sp, triangle
+        from bbweights.fem import k_harmonic_energy
+        from bbweights.solvers.linalg import factorize
+        from bbweights.solvers.parallel import map_columns
+        from bbweights.solvers.reference import solve_qp
+        t = triangle.triangulate({"vertices": [[0, 0], [1, 0], [1, 1], [0, 1]]}, "qa0.0005")
+        Q = sp.csr_matrix(k_harmonic_energy(t["vertices"], t["triangles"], k=2))
+        H = Q[20:][:, 20:]
+        factorize(H).solve(np.ones(H.shape[0]))                    # here first, before forking
+        def task(j):
+            A = H[j:][:, j:]
+            return float(factorize(A).solve(np.ones(A.shape[0])).sum())
+        print(sorted(dict(map_columns(task, range(4), workers=2))))
+        factorize(H)
+        print(sorted(dict(map_columns(task, range(4), workers=2))))  # and again after the pool
+        f = np.linspace(-1, 1, H.shape[0])
+        solve_qp(H, f, lo=0.0, hi=1.0)                              # Clarabel here first
+        print(sorted(dict(map_columns(lambda j: solve_qp(H, f * (j + 1), lo=0.0, hi=1.0).status.value,
+                                      range(2), workers=2))))
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[:3] == ["[0, 1, 2, 3]", "[0, 1, 2, 3]", "[0, 1]"]
