@@ -48,9 +48,8 @@ def test_no_spurious_extrema_and_energy_matches_clarabel(k):
     P = WeightProblem.build(V, T, b, bc, k=k)
     ours = monotonic_weights(V, T, b, bc, k=k, problem=P)
     assert ours.solver.success and np.max(ours.solver.kkt_residual) <= 1e-9
-    # Clarabel is the reference at k = 2; the triharmonic matrix is too ill-conditioned for it to
-    # reach its 1e-10 tolerance, so at k = 3 the checks are the KKT residual and bbw's lower bound.
-    ref = monotonic_weights(V, T, b, bc, k=k, problem=P, solver="clarabel", normalize=False) if k == 2 else ours
+    # Clarabel on the same problem is the reference (at k = 3 too, its objective scaled to O(1)).
+    ref = monotonic_weights(V, T, b, bc, k=k, problem=P, solver="clarabel", normalize=False)
     assert not spurious_extrema(T, ours.raw, b).any()
     assert not spurious_extrema(T, ours.weights, b).any()      # normalized and repaired
     assert ours.raw.min() >= 0 and ours.raw.max() <= 1
@@ -60,9 +59,11 @@ def test_no_spurious_extrema_and_energy_matches_clarabel(k):
     # The repair moves little: the weights stay within its largest move of the plain normalization.
     plain = ours.raw / ours.raw.sum(axis=1, keepdims=True)
     assert np.abs(ours.weights - plain).max() <= ours.info["repair"]["largest_move"] + 1e-15
-    # Our energy is at least as low as the generic solver's, and no lower than feasible allows.
+    # Our energy is at least as low as the generic solver's, and no lower than feasible allows. At k = 3
+    # Clarabel's 1e-9 gap on the scaled objective leaves its energy a few 1e-6 above the optimum (the
+    # objective is 3000 times the energy), so there the lower side allows 1e-5.
     assert np.all(ours.energy <= ref.energy * (1 + 1e-6) + 1e-12)
-    assert np.all(ours.energy >= ref.energy * (1 - 1e-6) - 1e-12)
+    assert np.all(ours.energy >= ref.energy * (1 - (1e-6 if k == 2 else 1e-5)) - 1e-12)
     # The monotonic energy is an upper bound of bbw's (bbw has fewer constraints).
     bbw = bounded_biharmonic_weights(V, T, b, bc, k=k, problem=P)
     assert np.all(ours.energy >= bbw.energy * (1 - 1e-7))

@@ -366,9 +366,11 @@ def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None,
         The message starts with the constraint family ("bounds", "equalities",
         "inequalities", "monotonicity") whose addition makes a column infeasible.
     """
-    from ..solvers.constrained_qp import ConstrainedQP
+    from ..solvers.constrained_qp import ConstrainedQP, ConstrainedQPOptions
     from ..solvers.result import QPStatus
 
+    if options is None and P.k >= 3:
+        options = ConstrainedQPOptions(tol=1e-13)  # see ConstrainedQPOptions.tol
     res = ConstrainedQP(P.H, options).solve(P.F, cons, x0=x0, progress=progress)
     if res.status is QPStatus.INFEASIBLE:
         families = user.families() if user is not None else ()

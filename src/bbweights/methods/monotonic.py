@@ -178,8 +178,8 @@ def repair_extrema(W: np.ndarray, T: np.ndarray, b: np.ndarray, lo: np.ndarray |
     W : (n, m) float
         The repaired weights (a copy).
     info : dict
-        ``moved`` (entries changed), ``largest_move``, ``left`` (spurious
-        extrema that could not be repaired).
+        ``moved`` (excesses moved), ``largest_move`` (the largest change of
+        any entry), ``left`` (spurious extrema that could not be repaired).
 
     Examples
     --------
@@ -189,14 +189,15 @@ def repair_extrema(W: np.ndarray, T: np.ndarray, b: np.ndarray, lo: np.ndarray |
     >>> R[1].round(12).tolist(), info["left"]
     ([0.4, 0.6], 0)
     """
-    W = np.array(W, dtype=float)
+    W0 = np.asarray(W, dtype=float)
+    W = W0.copy()
     n = len(W)
     LO = np.broadcast_to(np.asarray(lo, dtype=float), W.shape)
     HI = np.broadcast_to(np.asarray(hi, dtype=float), W.shape)
     E = mesh_edges(T)
     movable = np.ones(n, bool)
     movable[np.asarray(b, dtype=np.int64)] = False
-    moved, largest, left = 0, 0.0, 0
+    moved, left = 0, 0
     for _ in range(max_rounds):
         nlo, nhi = neighbor_range(E, W)
         ok = np.isfinite(nhi) & movable[:, None]
@@ -220,8 +221,7 @@ def repair_extrema(W: np.ndarray, T: np.ndarray, b: np.ndarray, lo: np.ndarray |
         W[rows[can], j[can]] -= d[can]
         W[rows[can], k[can]] += d[can]
         moved += int(can.sum())
-        largest = max(largest, float(np.abs(d[can]).max()))
-    return W, {"moved": moved, "largest_move": largest, "left": left}
+    return W, {"moved": moved, "largest_move": float(np.abs(W - W0).max(initial=0.0)), "left": left}
 
 
 def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, *, k: int = 2,
@@ -322,7 +322,7 @@ def _reference(P: WeightProblem, cons, backend: str, progress: Progress | None):
     for j, c in enumerate(cons):
         A_eq, b_eq, A_in, b_in = c.reference_rows()
         results.append(solve_qp(P.H, P.F[:, j], lo=c.lo, hi=c.hi, A_eq=A_eq, b_eq=b_eq, A_ineq=A_in, b_ineq=b_in,
-                                backend=backend, max_iter=1000))
+                                backend=backend, tol=1e-9, max_iter=1000))
         if progress is not None:
             progress(j + 1, len(cons), f"column {j + 1}/{len(cons)}")
     X = np.concatenate([r.x for r in results], axis=1)

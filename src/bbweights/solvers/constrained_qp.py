@@ -144,7 +144,13 @@ class ConstrainedQPOptions:
         Active-set iterations per column before the fallback takes over.
     tol : float
         Feasibility tolerance of inactive constraints, and of multiplier signs
-        relative to the gradient's scale.
+        relative to the gradient's scale. The triharmonic gradient is large
+        near the handles and small far from them, so on k = 3 problems this
+        test kept wrong-signed order constraints (0.4% above the optimum that
+        Clarabel found on a test square); 1e-13 is right there, and
+        :func:`bbweights.methods.constraints.solve_columns` uses it for
+        k >= 3. For k = 2 it changes no energy on the shared cases but makes
+        the hand's columns cycle (2 fallbacks, 67 s instead of 21 s).
     fallback : str or None
         Reference backend for columns that cycle or hit ``max_iter``
         ("clarabel", "osqp"; None: report the failure).
@@ -156,7 +162,7 @@ class ConstrainedQPOptions:
     """
 
     max_iter: int = 300
-    tol: float = 1e-11
+    tol: float = 1e-13
     fallback: str | None = "clarabel"
     linear_solver: str = "cholmod"
     workers: int | None = None

@@ -42,6 +42,23 @@ def _constraint_blocks(n, lo, hi, A_eq, b_eq, A_ineq, b_ineq):
     return eq, (G, h)
 
 
+def _objective_scale(P: sp.csc_matrix, q: np.ndarray) -> float:
+    """Size of the objective's unconstrained minimum ``|1/2 q' P^-1 q|``, to divide the objective by.
+
+    Clarabel's gap tolerances are absolute as well as relative, and a triharmonic
+    objective is of order 1e6 where the energy is 1e3: unscaled, it runs to its
+    iteration cap. A singular ``P`` falls back to the minimum along ``q``.
+    """
+    from .linalg import factorize
+
+    try:
+        s = abs(0.5 * float(q @ factorize(P, refine=0).solve(q)))
+    except SolverError:
+        qPq = float(q @ (P @ q))
+        s = (q @ q) ** 2 / (2.0 * qPq) if qPq > 0 else 1.0
+    return s if np.isfinite(s) and s > 0 else 1.0
+
+
 def solve_qp(P: sp.spmatrix, q: np.ndarray, lo=None, hi=None, A_eq=None, b_eq=None, A_ineq=None, b_ineq=None,
              backend: str = "clarabel", tol: float = 1e-10, max_iter: int | None = None) -> QPResult:
     """Solve one convex QP with a generic solver.
@@ -84,6 +101,7 @@ def solve_qp(P: sp.spmatrix, q: np.ndarray, lo=None, hi=None, A_eq=None, b_eq=No
     (Aeq, beq), (G, h) = _constraint_blocks(n, lo, hi, A_eq, b_eq, A_ineq, b_ineq)
     if backend == "clarabel":
         clarabel = require("clarabel", feature="the Clarabel backend")
+        scale = _objective_scale(P, q)
         A = sp.vstack([Aeq, G], format="csc")
         bvec = np.concatenate([beq, h])
         cones = []
@@ -99,7 +117,7 @@ def solve_qp(P: sp.spmatrix, q: np.ndarray, lo=None, hi=None, A_eq=None, b_eq=No
         # One thread: Clarabel's thread pool (rayon) does not survive a fork, and our column workers fork;
         # a worker reaching Clarabel after this process had used it hung. The columns are the parallelism.
         settings.max_threads = 1
-        solver = clarabel.DefaultSolver(sp.triu(P, format="csc"), q, A, bvec, cones, settings)
+        solver = clarabel.DefaultSolver(sp.triu(P / scale, format="csc"), q / scale, A, bvec, cones, settings)
         sol = solver.solve()
         x = np.asarray(sol.x, dtype=float)
         name = str(sol.status)
