@@ -1,4 +1,4 @@
-"""Monotonic (controlled-extrema) weights against bounded biharmonic weights on the shared cases.
+"""Monotonic (controlled-extrema) weights against bounded and unconstrained biharmonic weights on the shared cases.
 
 For each case of ../shared/data/cases.json, on the domain our pipeline builds, both methods solve the same
 k = 2 problem with our own solvers; the table gives the solve time (method call only), the spurious extrema
@@ -19,7 +19,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bbweights.analysis import spurious_extrema  # noqa: E402
-from bbweights.methods import WeightProblem, bounded_biharmonic_weights, monotonic_weights  # noqa: E402
+from bbweights.methods import (WeightProblem, biharmonic_weights, bounded_biharmonic_weights,  # noqa: E402
+                               monotonic_weights)
 from tests.conftest import case_domain, shared_cases  # noqa: E402
 
 
@@ -37,15 +38,17 @@ def main() -> None:
         domain, cond = case_domain(name)
         V, T = domain.vertices, domain.elements
         P = WeightProblem.build(V, T, cond.b, cond.bc, k=2)
-        for label, fn in (("bbw", bounded_biharmonic_weights), ("monotonic", monotonic_weights)):
+        for label, fn in (("biharmonic", biharmonic_weights), ("bbw", bounded_biharmonic_weights),
+                          ("monotonic", monotonic_weights)):
             t = time.perf_counter()
             r = fn(V, T, cond.b, cond.bc, problem=P)
             seconds = time.perf_counter() - t
             raw = int(spurious_extrema(T, r.raw, cond.b).sum())
             normalized = int(spurious_extrema(T, r.weights, cond.b).sum())
+            kkt = f"{np.nanmax(r.solver.kkt_residual):8.1e}" if r.solver else f"{'-':>8s}"
+            fallbacks = int(np.sum(r.solver.fallbacks)) if r.solver else 0
             print(f"{name:20s} {len(V):6d} {P.m:7d} {label:10s} {seconds:8.2f} {raw:11d} {normalized:10d} "
-                  f"{r.energy.sum():10.4g} {np.nanmax(r.solver.kkt_residual):8.1e} "
-                  f"{int(np.sum(r.solver.fallbacks)):9d}", flush=True)
+                  f"{r.energy.sum():10.4g} {kkt} {fallbacks:9d}", flush=True)
 
 
 if __name__ == "__main__":

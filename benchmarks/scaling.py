@@ -25,7 +25,8 @@ dropped. Each solve runs in a fresh Python process on the saved mesh and boundar
 and process start-up not); "peak MB" is the child's own peak resident set (ru_maxrss, MiB), which
 includes the interpreter, numpy/scipy and the loaded inputs -- "base MB" is that peak just before the
 call. The per-handle "bbw" solve forks worker processes (one per core, at most one per handle) once
-``H.nnz * handles`` exceeds 2e6 (BoxQP's default ``workers=None``): its columns are then solved there,
+``H.nnz * handles`` exceeds ``bbweights.solvers.parallel.MIN_PARALLEL_WORK`` (BoxQP's default
+``workers=None``): its columns are then solved there,
 in parallel, and the child's own peak drops. "worker MB" is the largest worker's peak (RUSAGE_CHILDREN
 of the child; '-' where none ran); a forked worker shares the child's pages, so the two do not add up.
 The plot's memory panel shows the larger of the two, the biggest single process. Once a run exceeds

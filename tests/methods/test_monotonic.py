@@ -6,7 +6,7 @@ import pytest
 import triangle
 
 from bbweights.analysis import spurious_extrema
-from bbweights.methods import bounded_biharmonic_weights, monotonic_weights
+from bbweights.methods import biharmonic_weights, bounded_biharmonic_weights, monotonic_weights
 from bbweights.methods.monotonic import harmonic_representative, monotonicity_pairs, repair_extrema
 from bbweights.methods.problem import WeightProblem
 from tests.conftest import case_domain, shared_cases
@@ -129,9 +129,13 @@ def test_shared_cases_have_no_spurious_extrema(name):
     assert np.all(r.solver.kkt_residual[ours] <= 1e-9)
     assert r.solver.max_violation <= 1e-9
     assert r.info["repair"]["left"] == 0 and r.info["repair"]["largest_move"] <= 1e-2
+    # The unconstrained biharmonic weights on the same problem have spurious extrema (the benchmark
+    # benchmarks/monotonic_vs_bbw.py prints how many, with bbw's).
+    bih = biharmonic_weights(domain.vertices, domain.elements, cond.b, cond.bc)
+    assert spurious_extrema(domain.elements, bih.raw, cond.b).any()
     if CASES[name]["dim"] == 2:
-        # bbw on the same problem is measured too (in 2-D; benchmarks/monotonic_vs_bbw.py has them all):
-        # it has spurious extrema, which monotonic removes, at an energy no lower than bbw's.
+        # bbw too (in 2-D, where it is quick): it has spurious extrema, which monotonic removes, at an
+        # energy no lower than bbw's.
         bbw = bounded_biharmonic_weights(domain.vertices, domain.elements, cond.b, cond.bc)
         assert spurious_extrema(domain.elements, bbw.raw, cond.b).any()
         assert np.all(r.energy >= bbw.energy * (1 - 1e-7))

@@ -99,7 +99,7 @@ def coupled_duality_gap(H: sp.spmatrix, factor, F: np.ndarray, X: np.ndarray, la
 
 def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 100,
                      tol_x: float = 1e-9, kkt_tol: float = 1e-8, gap_tol: float = 1e-7,
-                     offset: float = 0.0, cg_rtol: float = 1e-13, linear_solver: str = "cholmod",
+                     offset: float = 0.0, cg_rtol: float = 1e-13, linear_solver: str = "cholespy",
                      progress: Progress | None = None) -> QPResult:
     """Solve the coupled partition-of-unity QP (see module docstring).
 
@@ -126,7 +126,11 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         Tightest relative residual of the inner conjugate-gradient solves;
         early iterations use a looser one, tied to the current gap.
     linear_solver : str
-        Factorization backend.
+        Factorization backend (:mod:`bbweights.solvers.linalg`). The default
+        is cholespy even where scikit-sparse is installed: this solver makes
+        many conjugate-gradient solves per factorization, and cholespy's
+        vector solves are faster (0.9 against 1.4 ms measured on a 7,900
+        unknown 2-D block; woody's coupled problem 7.1 s against 12.2 s).
     progress : callable(done, total, message) or None
         Called after each active-set iteration (total is ``max_iter``).
 
