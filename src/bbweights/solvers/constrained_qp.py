@@ -162,7 +162,7 @@ class ConstrainedQPOptions:
     """
 
     max_iter: int = 300
-    tol: float = 1e-13
+    tol: float = 1e-11
     fallback: str | None = "clarabel"
     linear_solver: str = "cholmod"
     workers: int | None = None
