@@ -99,7 +99,7 @@ def coupled_duality_gap(H: sp.spmatrix, factor, F: np.ndarray, X: np.ndarray, la
 
 def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 100,
                      tol_x: float = 1e-9, kkt_tol: float = 1e-8, gap_tol: float = 1e-7,
-                     offset: float = 0.0, cg_rtol: float = 1e-13, linear_solver: str = "cholespy",
+                     offset: float = 0.0, cg_rtol: float = 1e-13, linear_solver: str | None = None,
                      progress: Progress | None = None) -> QPResult:
     """Solve the coupled partition-of-unity QP (see module docstring).
 
@@ -125,12 +125,15 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     cg_rtol : float
         Tightest relative residual of the inner conjugate-gradient solves;
         early iterations use a looser one, tied to the current gap.
-    linear_solver : str
-        Factorization backend (:mod:`bbweights.solvers.linalg`). The default
-        is cholespy even where scikit-sparse is installed: this solver makes
-        many conjugate-gradient solves per factorization, and cholespy's
-        vector solves are faster (0.9 against 1.4 ms measured on a 7,900
-        unknown 2-D block; woody's coupled problem 7.1 s against 12.2 s).
+    linear_solver : str or None
+        Factorization backend (:mod:`bbweights.solvers.linalg`). None picks
+        by the matrix: this solver makes many conjugate-gradient solves per
+        factorization, and cholespy's vector solves are faster than
+        scikit-sparse's, while scikit-sparse factors faster. Measured with
+        ``benchmarks/scaling.py``: on 2-D matrices (about 18 non-zeros per row)
+        cholespy wins (woody 7.1 s against 12.2 s), on 3-D ones (about 50)
+        CHOLMOD's best wrapper does (the 8,422-vertex limb 16.5 s against
+        29.0 s); the split is at 30 per row.
     progress : callable(done, total, message) or None
         Called after each active-set iteration (total is ``max_iter``).
 
@@ -146,6 +149,8 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     F = np.asarray(F, dtype=float)
     n, m = F.shape
     d = H.diagonal()
+    if linear_solver is None:
+        linear_solver = "cholmod" if H.nnz > 30 * H.shape[0] else "cholespy"
     H_factor = factorize(H, backend=linear_solver)  # for the starting point and the duality gap
     if x0 is None:
         X0 = H_factor.solve(-F)
