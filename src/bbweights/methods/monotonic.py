@@ -292,15 +292,12 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     counts = [len(p[2]) for p in pieces]
     cons = column_constraints(P, constraints, lo=np.stack([p[0] for p in pieces], 1),
                               hi=np.stack([p[1] for p in pieces], 1), order=[p[2] for p in pieces])
-    def solve(cons, x0=None):
-        if solver == "pdas":
-            return solve_columns(P, cons, constraints, options=options, x0=x0, progress=progress)
-        r = _reference(P, cons, solver, progress)
-        if r.status is QPStatus.INFEASIBLE:
-            raise InfeasibleError(f"monotonic weights: {r.message}", result=r)
-        return r
-
-    res = solve(cons)
+    if solver == "pdas":
+        res = solve_columns(P, cons, constraints, options=options, progress=progress)
+    else:
+        res = _reference(P, cons, solver, progress)
+        if res.status is QPStatus.INFEASIBLE:
+            raise InfeasibleError(f"monotonic weights: {res.message}", result=res)
     if not res.success:
         raise ConvergenceError(f"monotonic weights did not converge: {res.message}", result=res)
     raw = P.assemble(res.x)

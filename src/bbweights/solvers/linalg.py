@@ -1,9 +1,10 @@
 """Sparse symmetric positive definite factorizations behind one small interface.
 
 The default backend is CHOLMOD. Two wrappers of it are supported:
-``scikit-sparse`` (built against the system's SuiteSparse and BLAS; about
-twice as fast on our 3-D biharmonic systems, and used when it is installed:
-``pip install -e '.[fast]'`` after ``apt-get install libsuitesparse-dev``) and
+``scikit-sparse`` (built against the system's SuiteSparse and BLAS; two to
+three times faster factorizations of our 3-D biharmonic systems over OpenBLAS,
+slower vector solves; used when it is installed: ``pip install -e '.[fast]'``
+after ``apt-get install libsuitesparse-dev libopenblas0-pthread``) and
 ``cholespy`` (a self-contained wheel, always installed). scipy's SuperLU is
 the last resort. All expose ``factor.solve(B)`` for a vector or an ``(n, k)``
 block of right-hand sides.
