@@ -61,7 +61,8 @@ def test_identity_pose_reproduces_the_rest_shape():
     V = mesh.vertices
     for top_k in (None, 4):
         U = LinearBlendSkinning(V, W, top_k=top_k).deform(identity_transforms(rig.n_handles, 3))
-        np.testing.assert_allclose(U, V, rtol=0, atol=1e-14)
+        # Exact up to the rounding of summing m weighted copies of each point (a few ulps per term).
+        np.testing.assert_allclose(U, V, rtol=0, atol=4 * rig.n_handles * np.finfo(float).eps * np.abs(V).max())
 
 
 def test_top_k_at_or_above_m_equals_full_and_loses_nothing_when_rows_are_sparse():

@@ -63,7 +63,7 @@ def test_warm_start_gives_the_same_weights_faster(character):
     V, F, bcs = character
     cold = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc)
     warm = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, warm_start=cold.raw)
-    np.testing.assert_allclose(warm.energy, cold.energy, rtol=1e-7)
+    np.testing.assert_allclose(warm.energy, cold.energy, rtol=BoxQPOptions().gap_tol)  # both certified
     assert warm.solver.iterations.sum() <= cold.solver.iterations.sum()
     with pytest.raises(InputError, match="warm_start must have shape"):
         bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, warm_start=cold.raw[:5])

@@ -9,7 +9,11 @@ from bbweights.analysis import spurious_extrema
 from bbweights.methods import biharmonic_weights, bounded_biharmonic_weights, monotonic_weights
 from bbweights.methods.monotonic import harmonic_representative, monotonicity_pairs, repair_extrema
 from bbweights.methods.problem import WeightProblem
+from bbweights.solvers.box_qp import BoxQPOptions
 from tests.conftest import case_domain, shared_cases
+
+# bbw's energies are certified within this relative gap of its optimum, which bounds monotonic's from below.
+BBW_GAP = BoxQPOptions().gap_tol
 
 
 def bumpy_square(seed=0, area=0.004):
@@ -59,14 +63,16 @@ def test_no_spurious_extrema_and_energy_matches_clarabel(k):
     # The repair moves little: the weights stay within its largest move of the plain normalization.
     plain = ours.raw / ours.raw.sum(axis=1, keepdims=True)
     assert np.abs(ours.weights - plain).max() <= ours.info["repair"]["largest_move"] + 1e-15
-    # Our energy is at least as low as the generic solver's, and no lower than feasible allows. At k = 3
-    # Clarabel's 1e-9 gap on the scaled objective leaves its energy a few 1e-6 above the optimum (the
-    # objective is 3000 times the energy), so there the lower side allows 1e-5.
+    # Our energy is at least as low as the generic solver's, from a point that violates no constraint.
+    # At k = 2 it also agrees from below; at k = 3 Clarabel's 1e-9 gap on the scaled objective (3000
+    # times the energy) leaves its energy up to about 1e-5 above ours, so there feasibility is the test.
+    assert ours.solver.max_violation <= 1e-12
     assert np.all(ours.energy <= ref.energy * (1 + 1e-6) + 1e-12)
-    assert np.all(ours.energy >= ref.energy * (1 - (1e-6 if k == 2 else 1e-5)) - 1e-12)
+    if k == 2:
+        assert np.all(ours.energy >= ref.energy * (1 - 1e-6) - 1e-12)
     # The monotonic energy is an upper bound of bbw's (bbw has fewer constraints).
     bbw = bounded_biharmonic_weights(V, T, b, bc, k=k, problem=P)
-    assert np.all(ours.energy >= bbw.energy * (1 - 1e-7))
+    assert np.all(ours.energy >= bbw.energy * (1 - BBW_GAP))
 
 
 def test_repair_removes_bumps_and_keeps_row_sums():
@@ -138,7 +144,7 @@ def test_shared_cases_have_no_spurious_extrema(name):
         # energy no lower than bbw's.
         bbw = bounded_biharmonic_weights(domain.vertices, domain.elements, cond.b, cond.bc)
         assert spurious_extrema(domain.elements, bbw.raw, cond.b).any()
-        assert np.all(r.energy >= bbw.energy * (1 - 1e-7))
+        assert np.all(r.energy >= bbw.energy * (1 - BBW_GAP))
 
 
 def test_3d_limb_with_bones_has_no_spurious_extrema():
@@ -157,4 +163,4 @@ def test_3d_limb_with_bones_has_no_spurious_extrema():
     assert not spurious_extrema(domain.elements, r.weights, cond.b).any()
     assert r.raw.min() >= 0 and r.raw.max() <= 1
     bbw = bounded_biharmonic_weights(domain.vertices, domain.elements, cond.b, cond.bc)
-    assert np.all(r.energy >= bbw.energy * (1 - 1e-7))
+    assert np.all(r.energy >= bbw.energy * (1 - BBW_GAP))

@@ -59,3 +59,49 @@ def test_cholmod_uses_the_fastest_installed_wrapper():
 def test_unknown_backend_is_refused():
     with pytest.raises(SolverError, match="must be one of"):
         factorize(sp.identity(3), backend="mumps")
+
+
+def wide_spd_block():
+    """The biharmonic block squared, shifted to a moderate condition number: more than 30 non-zeros per row, as in 3-D."""
+    H = biharmonic_block()
+    HH = H @ H
+    A = sp.csr_matrix(HH / abs(HH).max() + 1e-3 * sp.identity(H.shape[0]))
+    assert A.nnz > 30 * A.shape[0]
+    return A
+
+
+def test_scikit_sparse_factors_sparse_rows_simplicially_and_wide_ones_supernodally():
+    available("scikit-sparse")
+    rng = np.random.default_rng(1)
+    for A, mode in [(biharmonic_block(), "simplicial"), (wide_spd_block(), "supernodal")]:
+        f = factorize(A, backend="scikit-sparse")
+        assert f.mode == mode
+        B = rng.standard_normal(A.shape[0])
+        ref = np.linalg.solve(A.toarray(), B)
+        np.testing.assert_allclose(f.solve(B), ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
+
+
+def test_supernodal_factorization_refuses_an_indefinite_matrix():
+    available("scikit-sparse")
+    A = wide_spd_block().tolil()
+    A[0, 0] = -1.0
+    with pytest.raises(SolverError, match="not positive definite"):
+        factorize(sp.csr_matrix(A), backend="scikit-sparse")
+
+
+def test_natural_order_of_a_submatrix_in_the_full_fill_reducing_order():
+    available("scikit-sparse")
+    for A in (biharmonic_block(), wide_spd_block()):
+        full = factorize(A, backend="scikit-sparse")
+        perm = full.permutation()
+        assert np.array_equal(np.sort(perm), np.arange(A.shape[0]))
+        rank = np.empty_like(perm)
+        rank[perm] = np.arange(perm.size)
+        idx = np.arange(0, A.shape[0], 2)
+        idx = idx[np.argsort(rank[idx])]
+        sub = sp.csr_matrix(A[idx][:, idx])
+        b = np.random.default_rng(2).standard_normal(idx.size)
+        ref = np.linalg.solve(sub.toarray(), b)
+        x = factorize(sub, backend="scikit-sparse", natural_order=True).solve(b)
+        np.testing.assert_allclose(x, ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
+    assert factorize(biharmonic_block(), backend="cholespy").permutation() is None

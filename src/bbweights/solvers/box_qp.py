@@ -67,7 +67,9 @@ class BoxQPOptions:
         A column is solved when its certified duality gap (see
         :meth:`BoxQP.duality_gap`) is at most this times its energy
         ``|objective + offset|``: the energy is then within that relative
-        distance of the optimum.
+        distance of the optimum. The default is half of the 1e-6 by which
+        bbw energies may exceed a converged reference (libigl's); tightening
+        it to 1e-7 costs a fifth more iterations on the hand.
     kkt_tol : float
         A column whose active sets stop changing also counts as solved when its
         scale-free KKT residual is at most this.
@@ -83,7 +85,7 @@ class BoxQPOptions:
 
     max_iter: int = 100
     tol_x: float = 1e-10
-    gap_tol: float = 1e-7
+    gap_tol: float = 5e-7
     kkt_tol: float = 1e-9
     fallback: str | None = "clarabel"
     linear_solver: str = "cholmod"
@@ -124,42 +126,57 @@ class BoxQP:
         if np.any(self.diagonal <= 0):
             raise ValueError("H must have a positive diagonal (it must be positive definite)")
         self._factor = None
+        self._rank = None
         self._absH = abs(self.H)
+
+    def _full_factor(self):
+        """The factorization of ``H`` (made once), and with it the fill-reducing rank of each row."""
+        if self._factor is None:
+            self._factor = factorize(self.H, backend=self.options.linear_solver)
+            perm = self._factor.permutation()
+            if perm is not None:  # free blocks are factored in this order instead of ordering each anew
+                self._rank = np.empty(self.n, dtype=np.int64)
+                self._rank[perm] = np.arange(self.n)
+        return self._factor
 
     def unconstrained(self, F: np.ndarray) -> np.ndarray:
         """(n, m) minimizers of ``1/2 x'Hx + f'x`` without bounds, one factorization for all columns."""
-        if self._factor is None:
-            self._factor = factorize(self.H, backend=self.options.linear_solver)
-        return self._factor.solve(-np.asarray(F, dtype=float))
+        return self._full_factor().solve(-np.asarray(F, dtype=float))
 
     # ---------------------------------------------------------------- one column
-    def duality_gap(self, f, lo, hi, x) -> tuple[np.ndarray, float, float]:
+    def duality_gap(self, f, lo, hi, x, g=None) -> tuple[np.ndarray, float, float]:
         """Clipped iterate, its objective, and a certified upper bound on its distance to the optimum.
 
-        From the gradient ``g = H x + f`` of any iterate, the multipliers of
-        correctly signed active bounds form a dual point; the remainder
-        ``delta`` of ``g`` (free entries, wrong signs) is absorbed exactly,
-        at the price of one solve with ``H``::
+        From the gradient ``g = H x + f`` of any iterate (pass it when it is
+        at hand), the multipliers of correctly signed active bounds form a
+        dual point; the remainder ``delta`` of ``g`` (free entries, wrong
+        signs) is absorbed exactly, at the price of one solve with ``H``::
 
             d = -1/2 x'Hx + x'delta - 1/2 delta' H^-1 delta + lam'lo - mu'hi  <=  p*
 
         so ``p(clip(x)) - d`` bounds ``p(clip(x)) - p*`` from above.
         """
-        g = self.H @ x + f
+        if g is None:
+            g = self.H @ x + f
         lam = np.where((x <= lo) & (g >= 0), g, 0.0)
         mu = np.where((x >= hi) & (g <= 0), -g, 0.0)
         delta = g - lam + mu
-        if self._factor is None:
-            self._factor = factorize(self.H, backend=self.options.linear_solver)
-        dual = (-0.5 * (x @ (self.H @ x)) + x @ delta - 0.5 * delta @ self._factor.solve(delta)
+        xHx = x @ (g - f)
+        dual = (-0.5 * xHx + x @ delta - 0.5 * delta @ self._full_factor().solve(delta)
                 + lam[np.isfinite(lo)] @ lo[np.isfinite(lo)] - mu[np.isfinite(hi)] @ hi[np.isfinite(hi)])
         xc = np.clip(x, lo, hi)
-        primal = 0.5 * (xc @ (self.H @ xc)) + f @ xc
+        moved = xc != x
+        if moved.any():
+            dx = xc - x
+            primal = 0.5 * (xHx + 2 * dx @ (g - f) + dx @ (self.H @ dx)) + f @ xc
+        else:
+            primal = 0.5 * xHx + f @ xc
         return xc, primal, max(primal - dual, 0.0)
 
     def _active_set_column(self, f, lo, hi, x0, offset):
         """PDAS on one column; returns (x unclipped, iterations, converged, relative gap)."""
         H, d, o = self.H, self.diagonal, self.options
+        self._full_factor()
         tol = o.tol_x * max(1.0, float(np.max(hi - lo)))
         at_lo, at_hi = x0 <= lo, x0 >= hi
         seen = set()
@@ -168,19 +185,27 @@ class BoxQP:
             free = ~(at_lo | at_hi)
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
             if free.any():
-                Hf = H[free]
-                rhs = -(f[free] + Hf[:, ~free] @ x[~free])
-                x[free] = factorize(Hf[:, free], backend=o.linear_solver).solve(rhs)
+                idx = np.flatnonzero(free)
+                if self._rank is not None:
+                    idx = idx[np.argsort(self._rank[idx])]
+                Hf = H[idx]
+                rhs = -(f[idx] + Hf @ x)  # x is zero on the free entries here
+                x[idx] = factorize(Hf[:, idx], backend=o.linear_solver,
+                                   natural_order=self._rank is not None).solve(rhs)
             # Stop once the certified gap is small relative to the energy: the last iterations of an
             # active-set method only move entries whose values and multipliers are both near zero.
-            _, primal, gap_abs = self.duality_gap(f, lo, hi, x)
+            grad = H @ x + f
+            _, primal, gap_abs = self.duality_gap(f, lo, hi, x, grad)
             with np.errstate(over="ignore"):
                 gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny) if gap_abs > 0 else 0.0
             if gap <= o.gap_tol:
                 return x, it, True, gap
-            g = (H @ x + f) / d
-            new_lo = (free & (x < lo - tol)) | (at_lo & (g > -tol))
-            new_hi = (free & (x > hi + tol)) | (at_hi & (g < tol))
+            g = grad / d
+            # An entry within tol of a bound goes onto it. Biharmonic weights decay to values of 1e-10
+            # and below over much of the shape; left free, such entries sat in every factorization
+            # (on the hand, 44 % of all factored rows) without changing any energy.
+            new_lo = (free & (x < lo + tol)) | (at_lo & (g > -tol))
+            new_hi = (free & (x > hi - tol)) | (at_hi & (g < tol))
             if np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi):
                 return x, it, True, gap
             key = (np.packbits(new_lo).tobytes(), np.packbits(new_hi).tobytes())
@@ -208,8 +233,8 @@ class BoxQP:
         """Yield ``(j, column result)`` for every column, in worker processes when that pays."""
         m = F.shape[1]
         workers = column_workers(self.options.workers, m, self.H.nnz * m)
-        if workers > 1 and self._factor is None:  # the duality gap's factor, computed once for all workers
-            self._factor = factorize(self.H, backend=self.options.linear_solver)
+        if workers > 1:  # the duality gap's factor, computed once for all workers
+            self._full_factor()
         # Widest starting support first: those columns have the largest free blocks and take longest.
         order = np.argsort(-(X0 > 1e-6).sum(axis=0), kind="stable")
         yield from map_columns(lambda j: self._column(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j]),

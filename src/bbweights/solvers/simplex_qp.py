@@ -14,10 +14,12 @@ couples the columns only through the row multipliers ``lam (n,)``::
 
 Eliminating ``x`` leaves ``S lam = r`` with ``S = sum_j E_j H_jj^{-1} E_j'``
 (symmetric positive definite while every row keeps a free entry), solved by
-conjugate gradients: each product costs one back-substitution per column with
-that column's Cholesky factor. ``D^{-1/2} H D^{-1/2}``, where ``D`` counts
-the free entries of each row, preconditions it: it is ``S^{-1}`` exactly when
-no entry is fixed.
+conjugate gradients. The free blocks ``H_jj`` of all columns are stacked into
+one block-diagonal matrix with one factorization, so each product with ``S``
+is a single back-substitution (without refinement: conjugate gradients
+corrects its own errors) instead of one per column. ``D^{-1/2} H D^{-1/2}``,
+where ``D`` counts the free entries of each row, preconditions it: it is
+``S^{-1}`` exactly when no entry is fixed.
 """
 from __future__ import annotations
 
@@ -31,26 +33,46 @@ from .linalg import factorize
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 
-def _schur_solve(H, factors, free, F, lam0, D, rtol, maxiter):
+def _free_blocks(H: sp.csr_matrix, free: np.ndarray, rank: np.ndarray | None, backend: str):
+    """One factorization of ``blockdiag(H_jj)`` over every column's free entries.
+
+    Returns ``(factor, rows, cols)``: entry ``k`` of a stacked vector is entry
+    ``(rows[k], cols[k])`` of an ``(n, m)`` array. Stacking the columns makes
+    each product with ``S`` one solve for all of them instead of ``m``.
+    Within a block the rows follow ``rank`` (the fill-reducing order of ``H``)
+    when it is known, so the factorization needs no ordering of its own.
+    """
+    rows, cols, blocks = [], [], []
+    for j in range(free.shape[1]):
+        idx = np.flatnonzero(free[:, j])
+        if rank is not None:
+            idx = idx[np.argsort(rank[idx])]
+        rows.append(idx)
+        cols.append(np.full(idx.size, j))
+        blocks.append(H[idx][:, idx])
+    factor = factorize(sp.block_diag(blocks, format="csr"), backend=backend, natural_order=rank is not None)
+    return factor, np.concatenate(rows), np.concatenate(cols)
+
+
+def _schur_solve(H, blocks, free, F, lam0, D, rtol, maxiter):
     """PCG on ``S lam = r``; returns (lam, X, cg_iterations)."""
     n, m = F.shape
+    factor, rows, cols = blocks
 
     def apply_inv(R):  # X = blockdiag(H_jj^{-1}) R, zero on fixed entries
         X = np.zeros((n, m))
-        for j in range(m):
-            if factors[j] is not None:
-                X[free[:, j], j] = factors[j].solve(R[free[:, j], j])
+        X[rows, cols] = factor.solve(R[rows, cols])
         return X
 
     def S(lam):
-        return apply_inv(np.repeat(lam[:, None], m, axis=1)).sum(axis=1)
+        return np.bincount(rows, weights=factor.solve(lam[rows], refine=0), minlength=n)
 
     Di = 1.0 / D
 
     def precond(r):
-        # sum_j P_j H P_j applied to r / D, divided by D again (see module docstring)
-        Y = np.where(free, (Di * r)[:, None], 0.0)
-        return Di * np.where(free, H @ Y, 0.0).sum(axis=1)
+        # sum_j P_j H P_j applied to r / D, divided by D again (see module docstring); the stacked
+        # blocks are blockdiag(H_jj), so the sum over columns is one product
+        return Di * np.bincount(rows, weights=factor.A @ (Di * r)[rows], minlength=n)
 
     XF = apply_inv(F)
     rhs = -1.0 - XF.sum(axis=1)
@@ -99,7 +121,7 @@ def coupled_duality_gap(H: sp.spmatrix, factor, F: np.ndarray, X: np.ndarray, la
 
 def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 100,
                      tol_x: float = 1e-9, kkt_tol: float = 1e-8, gap_tol: float = 1e-7,
-                     offset: float = 0.0, cg_rtol: float = 1e-13, linear_solver: str | None = None,
+                     offset: float = 0.0, cg_rtol: float = 1e-13, linear_solver: str = "cholmod",
                      progress: Progress | None = None) -> QPResult:
     """Solve the coupled partition-of-unity QP (see module docstring).
 
@@ -125,15 +147,10 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     cg_rtol : float
         Tightest relative residual of the inner conjugate-gradient solves;
         early iterations use a looser one, tied to the current gap.
-    linear_solver : str or None
-        Factorization backend (:mod:`bbweights.solvers.linalg`). None picks
-        by the matrix: this solver makes many conjugate-gradient solves per
-        factorization, and cholespy's vector solves are faster than
-        scikit-sparse's, while scikit-sparse factors faster. Measured with
-        ``benchmarks/scaling.py``: on 2-D matrices (about 18 non-zeros per row)
-        cholespy wins (woody 7.1 s against 12.2 s), on 3-D ones (about 50)
-        CHOLMOD's best wrapper does (the 8,422-vertex limb 16.5 s against
-        29.0 s); the split is at 30 per row.
+    linear_solver : str
+        Factorization backend (:mod:`bbweights.solvers.linalg`). All columns'
+        free blocks form one block-diagonal factorization, so each
+        conjugate-gradient step is one solve whatever the wrapper.
     progress : callable(done, total, message) or None
         Called after each active-set iteration (total is ``max_iter``).
 
@@ -149,9 +166,12 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     F = np.asarray(F, dtype=float)
     n, m = F.shape
     d = H.diagonal()
-    if linear_solver is None:
-        linear_solver = "cholmod" if H.nnz > 30 * H.shape[0] else "cholespy"
     H_factor = factorize(H, backend=linear_solver)  # for the starting point and the duality gap
+    perm = H_factor.permutation()
+    rank = None
+    if perm is not None:
+        rank = np.empty(n, dtype=np.int64)
+        rank[perm] = np.arange(n)
     if x0 is None:
         X0 = H_factor.solve(-F)
         X0 = np.clip(X0, 0, None)
@@ -169,22 +189,19 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     gap = np.inf
     for it in range(1, max_iter + 1):
         free = ~fixed
-        factors = []
-        for j in range(m):
-            fj = free[:, j]
-            factors.append(factorize(H[fj][:, fj], backend=linear_solver) if fj.any() else None)
-            nfac += int(fj.any())
+        blocks = _free_blocks(H, free, rank, linear_solver)
+        nfac += int(free.any(axis=0).sum())
         # Inexact Newton: far from the optimum the inner solve need not be tight (the gap is
         # certified on whatever iterate it returns); tighten it as the gap closes.
         rtol = float(np.clip(1e-3 * gap, cg_rtol, 1e-6)) if np.isfinite(gap) else 1e-6
-        lam, X, _ = _schur_solve(H, factors, free, F, lam, free.sum(axis=1).astype(float), rtol, 10 * n)
+        lam, X, _ = _schur_solve(H, blocks, free, F, lam, free.sum(axis=1).astype(float), rtol, 10 * n)
         _, primal, gap_abs = coupled_duality_gap(H, H_factor, F, X, lam)
         gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
         if gap <= gap_tol:
             converged = True
             break
         G = (H @ X + F + lam[:, None]) / d[:, None]
-        new_fixed = (free & (X < -tol_x)) | (fixed & (G > -tol_x))
+        new_fixed = (free & (X < tol_x)) | (fixed & (G > -tol_x))  # within tol of 0 is at 0 (see BoxQP)
         # A row may not lose all its free entries; keep the one whose multiplier is most negative.
         full = new_fixed.all(axis=1)
         if full.any():
