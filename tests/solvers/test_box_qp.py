@@ -107,17 +107,27 @@ def test_warm_start_reaches_the_same_answer_in_fewer_iterations():
     np.testing.assert_allclose(warm.objective, cold.objective, rtol=1e-10)
 
 
-def test_cycling_or_cap_falls_back_to_the_reference_backend():
-    H, F = random_problem(2, m=1)
+@pytest.mark.parametrize("seed", range(8))
+def test_cycling_or_cap_falls_back_to_the_reference_backend(seed):
+    H, F = random_problem(seed, m=1)
     res = BoxQP(H, BoxQPOptions(max_iter=1)).solve(F)
     assert res.fallbacks[0]
     ref = solve_qp(H, F[:, 0], lo=0.0, hi=1.0)
-    # After the fallback the active-set polish still runs, with the same cap: it may or may not converge,
-    # but it must say so honestly.
-    if res.success:
-        assert res.objective[0] == pytest.approx(ref.objective[0], rel=1e-7)
-    else:
-        assert res.status is QPStatus.MAX_ITERATIONS and "did not converge" in res.message
+    # The interior-point answer is snapped onto the bounds it approaches, so one active-set step (the
+    # cap here) certifies it; unsnapped, its active set would start empty and the step would not.
+    assert res.success, res.message
+    assert res.objective[0] == pytest.approx(ref.objective[0], rel=1e-7)
+
+
+@pytest.mark.parametrize("lo, hi", [(-np.inf, 0.5), (0.0, np.inf), (-0.2, 0.3)])
+def test_infinite_bounds_match_clarabel(lo, hi):
+    H, F = random_problem(3, m=2)
+    res = solve_box_qp(H, F, lo, hi)
+    assert res.success
+    for j in range(F.shape[1]):
+        ref = solve_qp(H, F[:, j], lo=lo, hi=hi)
+        assert res.objective[j] == pytest.approx(ref.objective[0], rel=1e-7)
+        np.testing.assert_allclose(res.x[:, j], ref.x[:, 0], atol=1e-6)
 
 
 def test_no_fallback_reports_non_convergence():

@@ -35,8 +35,15 @@ solution (254 and 383 in all, against 28 from the exact support), since
 the first solve on a slightly wrong free set dips below zero far inside
 the true support and the removal overshoots. Bertsekas' projected Newton
 method with a line search needed as many. Coarse-to-fine starts would
-therefore not pay either; fewer factorizations per step (low-rank updates)
-or cheaper ones are what remain.
+therefore not pay either. Also measured on the hand (gap 1e-6, 213 steps
+from the unconstrained start): a start that is right on every entry of the
+optimum above 1e-2 still needs 177 steps (above 1e-4: 52); freeing the
+neighbours of freed entries as well adds steps (237); larger set-test
+tolerances make columns cycle. CHOLMOD rank updates cost 0.4 to 0.6 ms per
+changed entry on the hand and the bunny, more than refactoring the free
+block where, as on the bunny, 300 to 1,800 entries change per step. What
+does pay is making each step cheaper (see the set test and the ordering
+below).
 """
 from __future__ import annotations
 
@@ -53,6 +60,11 @@ from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 Progress = Callable[[int, int, str], None]
 
+# Entries of a fallback (interior-point) answer this close to a bound, relative to the box width, start
+# on it. On a 50,000-vertex 2-D column, Clarabel's answer then needs 1 active-set step; snapped at 1e-8,
+# 19; unsnapped (an empty active set), more than 100.
+FALLBACK_SNAP = 1e-6
+
 @dataclass(frozen=True)
 class BoxQPOptions:
     """Options of :class:`BoxQP`.
@@ -60,7 +72,10 @@ class BoxQPOptions:
     Attributes
     ----------
     max_iter : int
-        Active-set iterations per column before the fallback takes over.
+        Active-set iterations per column before the fallback takes over. The
+        count grows with the resolution (the support grows by about two rings
+        per step): up to 37 on the shared cases, about 125 for the widest
+        columns of a 50,000-vertex 2-D mesh.
     tol_x : float
         Tolerance of the set tests, in units of ``x`` (see module docstring).
     gap_tol : float
@@ -83,7 +98,7 @@ class BoxQPOptions:
         problem is large enough to gain from it, 1 solves in this process.
     """
 
-    max_iter: int = 100
+    max_iter: int = 300
     tol_x: float = 1e-10
     gap_tol: float = 5e-7
     kkt_tol: float = 1e-9
@@ -177,7 +192,8 @@ class BoxQP:
         """PDAS on one column; returns (x unclipped, iterations, converged, relative gap)."""
         H, d, o = self.H, self.diagonal, self.options
         self._full_factor()
-        tol = o.tol_x * max(1.0, float(np.max(hi - lo)))
+        width = hi - lo
+        tol = o.tol_x * max(1.0, float(np.max(width[np.isfinite(width)], initial=0.0)))
         at_lo, at_hi = x0 <= lo, x0 >= hi
         seen = set()
         x, gap = x0, np.inf
@@ -223,7 +239,12 @@ class BoxQP:
             from .reference import solve_qp
 
             ref = solve_qp(self.H, f, lo=lo, hi=hi, backend=self.options.fallback)
-            x, it, conv, gap = self._active_set_column(f, lo, hi, ref.x[:, 0], offset)
+            # An interior-point answer only approaches its active bounds (to 1e-8 .. 1e-6); started
+            # from it as it is, the active set would start empty. Snapped, one step usually certifies it.
+            width = hi - lo
+            snap = FALLBACK_SNAP * np.where(np.isfinite(width), width, 1.0)
+            x0 = np.where(ref.x[:, 0] <= lo + snap, lo, np.where(ref.x[:, 0] >= hi - snap, hi, ref.x[:, 0]))
+            x, it, conv, gap = self._active_set_column(f, lo, hi, x0, offset)
             iters += it + int(ref.iterations[0])
             nfac += it + int(ref.iterations[0])
             fell = True
