@@ -93,10 +93,9 @@ def test_natural_order_of_a_submatrix_in_the_full_fill_reducing_order():
     available("scikit-sparse")
     for A in (biharmonic_block(), wide_spd_block()):
         full = factorize(A, backend="scikit-sparse")
-        perm = full.permutation()
+        perm, rank = full.permutation(), full.rank()
         assert np.array_equal(np.sort(perm), np.arange(A.shape[0]))
-        rank = np.empty_like(perm)
-        rank[perm] = np.arange(perm.size)
+        assert np.array_equal(rank[perm], np.arange(A.shape[0]))
         idx = np.arange(0, A.shape[0], 2)
         idx = idx[np.argsort(rank[idx])]
         sub = sp.csr_matrix(A[idx][:, idx])
@@ -104,4 +103,4 @@ def test_natural_order_of_a_submatrix_in_the_full_fill_reducing_order():
         ref = np.linalg.solve(sub.toarray(), b)
         x = factorize(sub, backend="scikit-sparse", natural_order=True).solve(b)
         np.testing.assert_allclose(x, ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
-    assert factorize(biharmonic_block(), backend="cholespy").permutation() is None
+    assert factorize(biharmonic_block(), backend="cholespy").rank() is None

@@ -148,10 +148,7 @@ class BoxQP:
         """The factorization of ``H`` (made once), and with it the fill-reducing rank of each row."""
         if self._factor is None:
             self._factor = factorize(self.H, backend=self.options.linear_solver)
-            perm = self._factor.permutation()
-            if perm is not None:  # free blocks are factored in this order instead of ordering each anew
-                self._rank = np.empty(self.n, dtype=np.int64)
-                self._rank[perm] = np.arange(self.n)
+            self._rank = self._factor.rank()  # free blocks are factored in this order, not ordered anew
         return self._factor
 
     def unconstrained(self, F: np.ndarray) -> np.ndarray:

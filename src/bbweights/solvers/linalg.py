@@ -157,6 +157,19 @@ class Factorization:
         """The fill-reducing order of the rows, ``(n,)`` int, or None where the backend hides it."""
         return _on_cholmod_thread(self._sk.P) if self.backend == "scikit-sparse" and self.n else None
 
+    def rank(self) -> np.ndarray | None:
+        """Each row's position in :meth:`permutation`, ``(n,)`` int, or None.
+
+        Sorting a principal submatrix's rows by it gives the submatrix an order
+        to factor with ``natural_order=True``.
+        """
+        perm = self.permutation()
+        if perm is None:
+            return None
+        rank = np.empty(self.n, dtype=np.int64)
+        rank[perm] = np.arange(self.n)
+        return rank
+
     def _scikit_sparse_solve(self, B: np.ndarray) -> np.ndarray:
         return _on_cholmod_thread(lambda: self._sk(B))
 

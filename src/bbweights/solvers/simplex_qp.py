@@ -167,11 +167,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     n, m = F.shape
     d = H.diagonal()
     H_factor = factorize(H, backend=linear_solver)  # for the starting point and the duality gap
-    perm = H_factor.permutation()
-    rank = None
-    if perm is not None:
-        rank = np.empty(n, dtype=np.int64)
-        rank[perm] = np.arange(n)
+    rank = H_factor.rank()
     if x0 is None:
         X0 = H_factor.solve(-F)
         X0 = np.clip(X0, 0, None)
