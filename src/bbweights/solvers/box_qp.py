@@ -39,11 +39,13 @@ therefore not pay either. Also measured on the hand (gap 1e-6, 213 steps
 from the unconstrained start): a start that is right on every entry of the
 optimum above 1e-2 still needs 177 steps (above 1e-4: 52); freeing the
 neighbours of freed entries as well adds steps (237); larger set-test
-tolerances make columns cycle. CHOLMOD rank updates cost 0.4 to 0.6 ms per
-changed entry on the hand and the bunny, more than refactoring the free
-block where, as on the bunny, 300 to 1,800 entries change per step. What
-does pay is making each step cheaper (see the set test and the ordering
-below).
+tolerances make columns cycle; ADMM over one shared factorization, as a
+cheap source of that start, still had 253 to 9,689 entries on the wrong
+side of 1e-4 after 400 iterations (5 to 6 s). CHOLMOD rank updates cost
+0.4 to 0.6 ms per changed entry on the hand and the bunny, more than
+refactoring the free block where, as on the bunny, 300 to 1,800 entries
+change per step. What does pay is making each step cheaper (the set test
+and the reused ordering in :meth:`BoxQP._active_set_column`).
 """
 from __future__ import annotations
 
