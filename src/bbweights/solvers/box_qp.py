@@ -218,7 +218,8 @@ class BoxQP:
             g = grad / d
             # An entry within tol of a bound goes onto it. Biharmonic weights decay to values of 1e-10
             # and below over much of the shape; left free, such entries sat in every factorization
-            # (on the hand, 44 % of all factored rows) without changing any energy.
+            # without changing any energy (on the hand they made the sum of the squared free-block
+            # sizes, a proxy for the factorization work, 1.8 times larger).
             new_lo = (free & (x < lo + tol)) | (at_lo & (g > -tol))
             new_hi = (free & (x > hi - tol)) | (at_hi & (g < tol))
             if np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi):
