@@ -56,7 +56,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from .linalg import factorize
+from .linalg import factorize, principal_rows
 from .parallel import column_workers, map_columns
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
@@ -190,7 +190,7 @@ class BoxQP:
     def _active_set_column(self, f, lo, hi, x0, offset):
         """PDAS on one column; returns (x unclipped, iterations, converged, relative gap)."""
         H, d, o = self.H, self.diagonal, self.options
-        self._full_factor()
+        self._full_factor()  # sets the rank that orders the free blocks
         width = hi - lo
         tol = o.tol_x * max(1.0, float(np.max(width[np.isfinite(width)], initial=0.0)))
         at_lo, at_hi = x0 <= lo, x0 >= hi
@@ -200,9 +200,7 @@ class BoxQP:
             free = ~(at_lo | at_hi)
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
             if free.any():
-                idx = np.flatnonzero(free)
-                if self._rank is not None:
-                    idx = idx[np.argsort(self._rank[idx])]
+                idx = principal_rows(free, self._rank)
                 Hf = H[idx]
                 rhs = -(f[idx] + Hf @ x)  # x is zero on the free entries here
                 x[idx] = factorize(Hf[:, idx], backend=o.linear_solver,

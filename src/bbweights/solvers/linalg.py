@@ -194,6 +194,15 @@ class Factorization:
         return X
 
 
+def principal_rows(mask: np.ndarray, rank: np.ndarray | None) -> np.ndarray:
+    """The indices where ``mask (n,)`` holds, sorted by ``rank`` (:meth:`Factorization.rank`) when given.
+
+    ``A[idx][:, idx]`` for these indices can be factored with ``natural_order=True``.
+    """
+    idx = np.flatnonzero(mask)
+    return idx if rank is None else idx[np.argsort(rank[idx])]
+
+
 def factorize(A: sp.spmatrix, backend: str = "cholmod", refine: int = 1,
               natural_order: bool = False) -> Factorization:
     """Factorize a sparse SPD matrix; see :class:`Factorization`."""

@@ -29,7 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .box_qp import Progress
-from .linalg import factorize
+from .linalg import factorize, principal_rows
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 
@@ -44,9 +44,7 @@ def _free_blocks(H: sp.csr_matrix, free: np.ndarray, rank: np.ndarray | None, ba
     """
     rows, cols, blocks = [], [], []
     for j in range(free.shape[1]):
-        idx = np.flatnonzero(free[:, j])
-        if rank is not None:
-            idx = idx[np.argsort(rank[idx])]
+        idx = principal_rows(free[:, j], rank)
         rows.append(idx)
         cols.append(np.full(idx.size, j))
         blocks.append(H[idx][:, idx])
@@ -54,8 +52,8 @@ def _free_blocks(H: sp.csr_matrix, free: np.ndarray, rank: np.ndarray | None, ba
     return factor, np.concatenate(rows), np.concatenate(cols)
 
 
-def _schur_solve(H, blocks, free, F, lam0, D, rtol, maxiter):
-    """PCG on ``S lam = r``; returns (lam, X, cg_iterations)."""
+def _schur_solve(blocks, F, lam0, rtol, maxiter):
+    """PCG on ``S lam = r`` over the stacked free blocks (:func:`_free_blocks`); returns (lam, X, cg_iterations)."""
     n, m = F.shape
     factor, rows, cols = blocks
 
@@ -67,7 +65,7 @@ def _schur_solve(H, blocks, free, F, lam0, D, rtol, maxiter):
     def S(lam):
         return np.bincount(rows, weights=factor.solve(lam[rows], refine=0), minlength=n)
 
-    Di = 1.0 / D
+    Di = 1.0 / np.bincount(rows, minlength=n)  # D: free entries per row
 
     def precond(r):
         # sum_j P_j H P_j applied to r / D, divided by D again (see module docstring); the stacked
@@ -93,7 +91,8 @@ def _schur_solve(H, blocks, free, F, lam0, D, rtol, maxiter):
         p = z + (rz_new / rz) * p
         rz = rz_new
         it += 1
-    X = -(XF + apply_inv(np.repeat(lam[:, None], m, axis=1)))
+    X = -XF
+    X[rows, cols] -= factor.solve(lam[rows])
     return lam, X, it
 
 
@@ -190,7 +189,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         # Inexact Newton: far from the optimum the inner solve need not be tight (the gap is
         # certified on whatever iterate it returns); tighten it as the gap closes.
         rtol = float(np.clip(1e-3 * gap, cg_rtol, 1e-6)) if np.isfinite(gap) else 1e-6
-        lam, X, _ = _schur_solve(H, blocks, free, F, lam, free.sum(axis=1).astype(float), rtol, 10 * n)
+        lam, X, _ = _schur_solve(blocks, F, lam, rtol, 10 * n)
         _, primal, gap_abs = coupled_duality_gap(H, H_factor, F, X, lam)
         gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
         if gap <= gap_tol:
