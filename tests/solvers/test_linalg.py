@@ -1,15 +1,13 @@
 """The sparse Cholesky backends agree with a dense solve and refuse matrices that are not positive definite."""
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
 from bbweights.errors import SolverError
 from bbweights.fem import k_harmonic_energy
-from bbweights.solvers.linalg import BACKENDS, HAS_SCIKIT_SPARSE, cholmod_wrapper, factorize
+from bbweights.solvers.linalg import BACKENDS, factorize, principal_rows
 
 
 def biharmonic_block():
@@ -22,16 +20,8 @@ def biharmonic_block():
     return Q[keep][:, keep]
 
 
-def available(backend: str) -> None:
-    if backend == "scikit-sparse" and not HAS_SCIKIT_SPARSE:
-        if os.environ.get("CI"):
-            pytest.fail("scikit-sparse is not installed; .ci/install-suitesparse.sh installs it")
-        pytest.skip("scikit-sparse is not installed (apt-get install libsuitesparse-dev; pip install -e '.[fast]')")
-
-
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_solves_match_a_dense_solve(backend):
-    available(backend)
     H = biharmonic_block()
     rng = np.random.default_rng(0)
     B = rng.standard_normal((H.shape[0], 3))
@@ -43,17 +33,11 @@ def test_solves_match_a_dense_solve(backend):
     np.testing.assert_allclose(x, ref[:, 0], rtol=1e-9, atol=1e-12 * np.abs(ref).max())
 
 
-@pytest.mark.parametrize("backend", ["scikit-sparse", "cholespy"])
-def test_cholesky_refuses_an_indefinite_matrix(backend):
-    available(backend)
+def test_cholesky_refuses_an_indefinite_matrix():
     A = sp.csr_matrix(np.array([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 3.0]]))
+    assert A.nnz <= 30 * A.shape[0]  # the simplicial LDL' path, which checks its pivots itself
     with pytest.raises(SolverError, match="not positive definite"):
-        factorize(A, backend=backend)
-
-
-def test_cholmod_uses_the_fastest_installed_wrapper():
-    f = factorize(biharmonic_block(), backend="cholmod")
-    assert f.backend == cholmod_wrapper() == ("scikit-sparse" if HAS_SCIKIT_SPARSE else "cholespy")
+        factorize(A)
 
 
 def test_unknown_backend_is_refused():
@@ -70,11 +54,10 @@ def wide_spd_block():
     return A
 
 
-def test_scikit_sparse_factors_sparse_rows_simplicially_and_wide_ones_supernodally():
-    available("scikit-sparse")
+def test_sparse_rows_are_factored_simplicially_and_wide_ones_supernodally():
     rng = np.random.default_rng(1)
     for A, mode in [(biharmonic_block(), "simplicial"), (wide_spd_block(), "supernodal")]:
-        f = factorize(A, backend="scikit-sparse")
+        f = factorize(A)
         assert f.mode == mode
         B = rng.standard_normal(A.shape[0])
         ref = np.linalg.solve(A.toarray(), B)
@@ -82,25 +65,31 @@ def test_scikit_sparse_factors_sparse_rows_simplicially_and_wide_ones_supernodal
 
 
 def test_supernodal_factorization_refuses_an_indefinite_matrix():
-    available("scikit-sparse")
     A = wide_spd_block().tolil()
     A[0, 0] = -1.0
     with pytest.raises(SolverError, match="not positive definite"):
-        factorize(sp.csr_matrix(A), backend="scikit-sparse")
+        factorize(sp.csr_matrix(A))
 
 
-def test_natural_order_of_a_submatrix_in_the_full_fill_reducing_order():
-    available("scikit-sparse")
+def test_natural_order_keeps_a_given_fill_reducing_order():
+    rng = np.random.default_rng(2)
     for A in (biharmonic_block(), wide_spd_block()):
-        full = factorize(A, backend="scikit-sparse")
+        n = A.shape[0]
+        shuffle = rng.permutation(n)
+        A = sp.csr_matrix(A[shuffle][:, shuffle])  # no longer in a fill-reducing order
+        full = factorize(A)
         perm, rank = full.permutation(), full.rank()
-        assert np.array_equal(np.sort(perm), np.arange(A.shape[0]))
-        assert np.array_equal(rank[perm], np.arange(A.shape[0]))
-        idx = np.arange(0, A.shape[0], 2)
-        idx = idx[np.argsort(rank[idx])]
+        assert not np.array_equal(perm, np.arange(n))
+        assert np.array_equal(np.sort(perm), np.arange(n))
+        assert np.array_equal(rank[perm], np.arange(n))
+        # In the order CHOLMOD chose (and postordered), natural_order changes nothing; without it the
+        # shuffled matrix would be reordered, as above.
+        ordered = factorize(sp.csr_matrix(A[perm][:, perm]), natural_order=True)
+        assert np.array_equal(ordered.permutation(), np.arange(n))
+        idx = principal_rows(np.arange(n) % 2 == 0, rank)
         sub = sp.csr_matrix(A[idx][:, idx])
-        b = np.random.default_rng(2).standard_normal(idx.size)
+        b = rng.standard_normal(idx.size)
         ref = np.linalg.solve(sub.toarray(), b)
-        x = factorize(sub, backend="scikit-sparse", natural_order=True).solve(b)
+        x = factorize(sub, natural_order=True).solve(b)
         np.testing.assert_allclose(x, ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
-    assert factorize(biharmonic_block(), backend="cholespy").rank() is None
+    assert factorize(biharmonic_block(), backend="superlu").rank() is None

@@ -1,22 +1,19 @@
 """Sparse symmetric positive definite factorizations behind one small interface.
 
-The default backend is CHOLMOD. Two wrappers of it are supported:
-``scikit-sparse`` (built against the system's SuiteSparse and BLAS; two to
-three times faster factorizations of our 3-D biharmonic systems over OpenBLAS,
-slower vector solves; used when it is installed: ``pip install -e '.[fast]'``
-after ``apt-get install libsuitesparse-dev libopenblas0-pthread``) and
-``cholespy`` (a self-contained wheel, always installed). scipy's SuperLU is
-the last resort. All expose ``factor.solve(B)`` for a vector or an ``(n, k)``
-block of right-hand sides. With scikit-sparse, sparse matrices (2-D meshes)
-are factored simplicially and dense ones (3-D) supernodally, and a
-principal submatrix can reuse the full matrix's fill-reducing order
-(``natural_order``, :meth:`Factorization.permutation`).
+The default backend is CHOLMOD, through cvxopt's wheel, which bundles
+SuiteSparse and OpenBLAS: ``pip install`` is all it takes. Measured on the
+hand and the bunny with one BLAS thread (as in the column workers), it
+factors the full biharmonic matrix 1.4 times faster than CHOLMOD built
+against Debian's SuiteSparse 5.12 and OpenBLAS (through scikit-sparse, the
+previous fast backend, which needed apt and a compiler) and 4 times faster
+than the cholespy wheel (the previous default); its solves with 20
+right-hand sides take 1.5 times longer. scipy's SuperLU is the fallback.
+Both expose ``factor.solve(B)`` for a vector or an ``(n, k)`` block of
+right-hand sides. Sparse matrices (2-D meshes) are factored simplicially and
+dense ones (3-D) supernodally, and a principal submatrix can reuse the full
+matrix's fill-reducing order (``natural_order``, :meth:`Factorization.rank`).
 """
 from __future__ import annotations
-
-import importlib
-import os
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import scipy.sparse as sp
@@ -24,50 +21,46 @@ import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
 
-BACKENDS = ("cholmod", "scikit-sparse", "cholespy", "superlu")
+BACKENDS = ("cholmod", "superlu")
 
-# Above this many non-zeros per row scikit-sparse factors supernodally (see Factorization).
+# Above this many non-zeros per row CHOLMOD factors supernodally (see Factorization).
 SIMPLICIAL_MAX_ROW_NNZ = 30
 
 
-def _has_scikit_sparse() -> bool:
+def _cholmod_factor(A: sp.csr_matrix, natural_order: bool, simplicial: bool):
+    """CHOLMOD's LL' (supernodal) or LDL' (simplicial) of ``A`` through cvxopt.
+
+    Raises SolverError where ``A`` is not positive definite.
+    """
     try:
-        importlib.import_module("sksparse.cholmod")  # installed, and built against a loadable CHOLMOD
-    except ImportError:
-        return False
-    return True
+        from cvxopt import cholmod, matrix, spmatrix
+    except ImportError as exc:  # a dependency, so only a broken install gets here
+        raise SolverError(f"the 'cholmod' backend needs cvxopt ({exc}): pip install cvxopt") from exc
 
-
-HAS_SCIKIT_SPARSE = _has_scikit_sparse()
-
-
-# Debian's CHOLMOD parallelizes with GNU OpenMP, whose thread pool belongs to the thread that started
-# it and does not survive a fork: a worker forked from a thread that has run a factorization hangs in its
-# own first one. So scikit-sparse runs on a helper thread of each process, never on the thread that
-# forks the column workers; a forked child starts its own helper thread.
-_CHOLMOD_THREAD: ThreadPoolExecutor | None = None
-
-
-def _forget_cholmod_thread() -> None:
-    global _CHOLMOD_THREAD
-    _CHOLMOD_THREAD = None
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_forget_cholmod_thread)
-
-
-def _on_cholmod_thread(fn):
-    """``fn()``, run on this process's CHOLMOD helper thread."""
-    global _CHOLMOD_THREAD
-    if _CHOLMOD_THREAD is None:
-        _CHOLMOD_THREAD = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bbweights-cholmod")
-    return _CHOLMOD_THREAD.submit(fn).result()
-
-
-def cholmod_wrapper() -> str:
-    """The CHOLMOD wrapper that ``backend="cholmod"`` uses here: "scikit-sparse" or "cholespy"."""
-    return "scikit-sparse" if HAS_SCIKIT_SPARSE else "cholespy"
+    n = A.shape[0]
+    # CHOLMOD reads the lower triangle: the entries of each CSR row left of the diagonal.
+    rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(A.indptr))
+    low = A.indices <= rows
+    S = spmatrix(matrix(A.data[low].astype(np.float64)), matrix(rows[low]),
+                 matrix(A.indices[low].astype(np.int64)), size=(n, n))
+    saved = dict(cholmod.options)  # cvxopt's options are global: leave them as found
+    # nmethods=1 takes the given order as it is; by default CHOLMOD also tries AMD, which on the hand's
+    # free blocks triples the analysis time to save 8 % of the fill.
+    cholmod.options.update(supernodal=0 if simplicial else 2, nmethods=1 if natural_order else 0)
+    try:
+        F = cholmod.symbolic(S, p=matrix(np.arange(n, dtype=np.int64))) if natural_order else cholmod.symbolic(S)
+        cholmod.numeric(S, F)  # supernodal LL' raises ArithmeticError on a non-positive pivot
+        if simplicial:  # LDL' accepts indefinite matrices: D^-1 applied to ones must be positive
+            d = matrix(np.ones(n))
+            cholmod.solve(F, d, sys=6)
+            if not np.all(np.array(d) > 0):
+                raise ArithmeticError("a pivot of the LDL' factorization is not positive")
+    except ArithmeticError as exc:  # cvxopt's message is the failing column's index
+        raise SolverError(f"Cholesky factorization failed ({exc}); the matrix is not positive definite") from exc
+    finally:
+        cholmod.options.clear()
+        cholmod.options.update(saved)
+    return F
 
 
 class Factorization:
@@ -77,22 +70,26 @@ class Factorization:
     ----------
     A : (n, n) sparse, symmetric positive definite
         The matrix; only its values at factorization time matter.
-    backend : {"cholmod", "scikit-sparse", "cholespy", "superlu"}
-        ``"cholmod"`` is CHOLMOD's supernodal Cholesky through the fastest
-        wrapper installed (:func:`cholmod_wrapper`); ``"scikit-sparse"`` and
-        ``"cholespy"`` pick one; ``"superlu"`` is scipy's LU (slow in 3-D,
-        always available).
+    backend : {"cholmod", "superlu"}
+        ``"cholmod"`` is CHOLMOD's sparse Cholesky: simplicial LDL' for
+        matrices with at most ``SIMPLICIAL_MAX_ROW_NNZ`` non-zeros per row
+        (2-D meshes, woody: solves 1.4 to 1.7 times faster, factorizations
+        1.3 times slower than supernodal, which pays in the coupled solver's
+        CG), supernodal LL' for denser ones (3-D: 2.7 times faster to factor
+        than simplicial on the hand).
+        ``"superlu"`` is scipy's LU (slow in 3-D).
     refine : int
         Steps of iterative refinement per solve. One step recovers the digits
-        that a single-precision-sensitive factor loses on ill-conditioned
-        biharmonic systems at the price of one sparse product.
+        that a factor loses on ill-conditioned biharmonic systems at the
+        price of one sparse product.
     natural_order : bool
-        Factor ``A`` in its given row order instead of computing a fill-reducing
-        ordering (scikit-sparse only; other backends always order). For
-        principal submatrices of a matrix whose fill-reducing order is known
-        (:meth:`permutation`), taking their rows in that order fills about as
-        little and saves the ordering: a quarter of each factorization of the
-        active-set solvers' free blocks.
+        Factor ``A`` in its given row order (up to CHOLMOD's postordering of
+        the elimination tree) instead of computing a fill-reducing ordering;
+        CHOLMOD only. For principal submatrices of a matrix whose
+        fill-reducing order is known (:meth:`rank`), taking their rows in that
+        order fills about as little and saves the ordering: on the hand, the
+        analysis of the active-set solvers' free blocks takes a third of the
+        time.
 
     Raises
     ------
@@ -107,44 +104,13 @@ class Factorization:
         self.n = self.A.shape[0]
         self.backend = backend
         self.refine = refine
-        self.mode = None  # scikit-sparse's "simplicial" or "supernodal"
+        self.mode = None  # CHOLMOD's "simplicial" or "supernodal"
         if self.n == 0:
             self._solve = lambda B: np.zeros_like(B)
             return
         if backend == "cholmod":
-            backend = cholmod_wrapper()
-        self.backend = backend
-        if backend == "scikit-sparse":
-            if not HAS_SCIKIT_SPARSE:
-                raise SolverError("the 'scikit-sparse' backend needs scikit-sparse: apt-get install "
-                                  "libsuitesparse-dev, then pip install -e '.[fast]'")
-            from sksparse.cholmod import CholmodError, cholesky
-
-            ordering = "natural" if natural_order else "default"
-            # Sparse factors (2-D meshes, about 18 non-zeros per row) solve 1.6 times faster and factor
-            # as fast simplicial; denser ones (3-D, about 50) factor twice as fast supernodal.
-            mode = "simplicial" if self.A.nnz <= SIMPLICIAL_MAX_ROW_NNZ * self.n else "supernodal"
-            self.mode = mode
-            try:
-                # A is symmetric, so its CSR arrays are already its CSC ones: A.T costs no copy.
-                C = self.A.T
-                self._sk = _on_cholmod_thread(lambda: cholesky(C, mode=mode, ordering_method=ordering))
-                # Simplicial CHOLMOD computes LDL' and accepts indefinite matrices: check D.
-                if mode == "simplicial" and not np.all(_on_cholmod_thread(self._sk.D) > 0):
-                    raise CholmodError("a pivot of the LDL' factorization is not positive")
-            except CholmodError as exc:
-                raise SolverError(f"Cholesky factorization failed ({exc}); the matrix is not positive definite") from exc
-            self._solve = self._scikit_sparse_solve
-        elif backend == "cholespy":
-            from cholespy import CholeskySolverD, MatrixType
-
-            # CHOLMOD reads the lower triangle of a symmetric CSC matrix; give it the full one in COO.
-            C = self.A.tocoo()
-            try:
-                self._chol = CholeskySolverD(self.n, C.row.astype(np.int32), C.col.astype(np.int32),
-                                             C.data.astype(np.float64), MatrixType.COO)
-            except Exception as exc:  # cholespy raises a bare RuntimeError/ValueError
-                raise SolverError(f"Cholesky factorization failed ({exc}); the matrix is not positive definite") from exc
+            self.mode = "simplicial" if self.A.nnz <= SIMPLICIAL_MAX_ROW_NNZ * self.n else "supernodal"
+            self._cholmod = _cholmod_factor(self.A, natural_order, self.mode == "simplicial")
             self._solve = self._cholmod_solve
         else:
             try:
@@ -154,8 +120,17 @@ class Factorization:
             self._solve = self._lu.solve
 
     def permutation(self) -> np.ndarray | None:
-        """The fill-reducing order of the rows, ``(n,)`` int, or None where the backend hides it."""
-        return _on_cholmod_thread(self._sk.P) if self.backend == "scikit-sparse" and self.n else None
+        """The fill-reducing order of the rows, ``(n,)`` int, or None for SuperLU.
+
+        The factor is of ``A[perm][:, perm]``.
+        """
+        if self.backend != "cholmod" or not self.n:
+            return None
+        from cvxopt import cholmod, matrix
+
+        B = matrix(np.arange(self.n, dtype=np.float64))
+        cholmod.solve(self._cholmod, B, sys=7)  # B := P B, so B[k] = perm[k]
+        return np.rint(np.array(B)).astype(np.int64).ravel()
 
     def rank(self) -> np.ndarray | None:
         """Each row's position in :meth:`permutation`, ``(n,)`` int, or None.
@@ -170,14 +145,12 @@ class Factorization:
         rank[perm] = np.arange(self.n)
         return rank
 
-    def _scikit_sparse_solve(self, B: np.ndarray) -> np.ndarray:
-        return _on_cholmod_thread(lambda: self._sk(B))
-
     def _cholmod_solve(self, B: np.ndarray) -> np.ndarray:
-        B = np.ascontiguousarray(B, dtype=np.float64)
-        X = np.zeros_like(B)
-        self._chol.solve(B, X)
-        return X
+        from cvxopt import cholmod, matrix
+
+        X = matrix(np.asfortranarray(B, dtype=np.float64))  # a copy, solved in place
+        cholmod.solve(self._cholmod, X)
+        return np.array(X).reshape(B.shape)
 
     def solve(self, B: np.ndarray, refine: int | None = None) -> np.ndarray:
         """Solve ``A X = B`` for ``B (n,)`` or ``(n, k)``; returns an array of B's shape.
