@@ -5,6 +5,8 @@ Domains come from the built-in examples, meshed ever finer with their own rigs e
   2-D: ``character_2d()`` (11 handles) through ``triangulate_outline(..., max_area=a)`` (Triangle,
        30 degree minimum angle); vertex counts follow about ``0.8 area / a`` once that outgrows the 400 outline points.
   3-D: ``limb_3d()`` (3 bones) through ``tetrahedralize_surface(..., switches="pq2", max_volume=v)``.
+       ``--bones N`` re-rigs the limb with a chain of N equal bones along its 3-bone skeleton (a
+       tentacle-like rig: each weight then covers a short stretch of the limb).
        The limb surface has 1,986 vertices. With the pipeline's default 'pq2Y' TetGen may not split the
        surface, so refinement only fills the interior (2,503 vertices unbounded, 24,641 at volume / 1e5,
        surface still 1,986): real growth, but ever more graded towards a fixed, coarse boundary. Without
@@ -33,13 +35,15 @@ The plot's memory panel shows the larger of the two, the biggest single process.
 ``--timeout`` (whole child process), the larger sizes of that solve in that dimension are skipped.
 
     python benchmarks/scaling.py [--dims 2 3] [--solves bbw bbw-pou biharmonic]
-                                 [--max-vertices N [N3]] [--timeout S] [--plot PATH]
+                                 [--max-vertices N [N3]] [--min-vertices N] [--bones N]
+                                 [--timeout S] [--plot PATH]
 
 The defaults (12,000 vertices in 2-D, 8,000 in 3-D, 300 s) took 4-5 minutes on two cores.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import subprocess
@@ -114,8 +118,22 @@ def calibrate(make, target: int, guess: float, tries: int = 6):
     return best
 
 
-def domains(dim: int, limit: int):
-    """Yield ``(V, T, rig)`` meshes of the dimension's example, growing towards ``limit`` vertices."""
+def chain_rig(rig, n: int):
+    """``rig``'s bone chain resampled into ``n`` bones of equal length (the joints stay on the chain)."""
+    from bbweights.rig import Rig
+
+    P = rig.joints[np.r_[rig.bones[:, 0], rig.bones[-1, 1]]]  # the chain's joints, in order
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
+    t = np.linspace(0.0, s[-1], n + 1)
+    joints = np.column_stack([np.interp(t, s, P[:, k]) for k in range(P.shape[1])])
+    return Rig(joints=joints, bones=np.column_stack([np.arange(n), np.arange(1, n + 1)]))
+
+
+def domains(dim: int, limit: int, bones: int | None = None, least: int = 0):
+    """Yield ``(V, T, rig)`` meshes of the dimension's example, growing towards ``limit`` vertices.
+
+    ``bones`` re-rigs the 3-D limb (:func:`chain_rig`); targets below ``least`` vertices are skipped.
+    """
     from bbweights.domain import tetrahedralize_surface, triangulate_outline
     from bbweights.examples import character_2d, limb_3d
     from bbweights.geometry import simplex_signed_volumes
@@ -130,6 +148,8 @@ def domains(dim: int, limit: int):
         coarsest, per_vertex = None, 0.8  # vertices ~ 0.8 area / max_area
     else:
         ex = limb_3d()
+        if bones:
+            ex = dataclasses.replace(ex, rig=chain_rig(ex.rig, bones))
 
         def make(bound):
             m = tetrahedralize_surface(ex.vertices, ex.faces, ex.rig, switches=TETGEN_SWITCHES,
@@ -140,6 +160,8 @@ def domains(dim: int, limit: int):
         per_vertex = 0.33  # vertices ~ 0.33 volume / max_volume beyond the unbounded mesh
     previous = 0
     for target in target_sizes(limit):
+        if target < least:
+            continue
         if coarsest is not None and len(coarsest[0]) >= (1 - SIZE_TOLERANCE) * target:
             mesh = coarsest  # no volume bound: TetGen's quality refinement alone
         else:
@@ -238,6 +260,10 @@ def main() -> None:
     ap.add_argument("--max-vertices", nargs="+", type=int, metavar="N",
                     help="largest mesh: one value for every dimension, or two for 2-D and 3-D "
                          f"(default {DEFAULT_MAX_VERTICES[2]} and {DEFAULT_MAX_VERTICES[3]})")
+    ap.add_argument("--min-vertices", type=int, default=0, metavar="N",
+                    help="skip the target sizes below N vertices")
+    ap.add_argument("--bones", type=int, default=None, metavar="N",
+                    help="3-D: rig the limb with a chain of N bones instead of its 3")
     ap.add_argument("--timeout", type=float, default=300.0,
                     help="seconds per run; larger sizes of a solve are skipped after one exceeds it")
     ap.add_argument("--plot", default="scaling.png", help="PNG to write ('' for none)")
@@ -249,6 +275,8 @@ def main() -> None:
         limits = {2: args.max_vertices[0], 3: args.max_vertices[-1]}
     if args.timeout <= 0:
         ap.error("--timeout must be positive")
+    if args.bones is not None and args.bones < 1:
+        ap.error("--bones must be at least 1")
     from bbweights.errors import BBWError
     from bbweights.rig import boundary_conditions
 
@@ -258,7 +286,7 @@ def main() -> None:
         for dim in args.dims:
             late: set[str] = set()
             try:
-                meshes = list(domains(dim, limits[dim]))
+                meshes = list(domains(dim, limits[dim], args.bones, args.min_vertices))
             except BBWError as exc:
                 print(f"{dim}-D meshing failed: {type(exc).__name__}: {exc}", file=sys.stderr)
                 continue
