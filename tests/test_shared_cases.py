@@ -17,6 +17,10 @@ from bbweights.pipeline import compute_weights
 from tests.conftest import DATA, as_igl, igl_or_skip, require_data, shared_cases
 
 CASES = sorted(shared_cases()) or ["(shared data absent)"]
+# libigl solves each handle's column on its own (it ignores partition of unity), so the oracle may run on a
+# subset of the columns. On the bunny all 12 take libigl about 2 minutes, the largest share of the suite;
+# every third keeps the comparison and a third of the time (benchmarks/bbw_vs_libigl.py compares all).
+ORACLE_COLUMNS = {"bunny-points-3d": slice(0, None, 3)}
 
 
 def run_case(name: str):
@@ -71,8 +75,9 @@ def test_case_against_libigl(name):
         assert len(interior) and np.all(raw[interior, col] == 1.0), rig.handle_names()[col]
 
     # Energies against libigl's converged active-set solution on the same problem.
-    W_igl = igl.bbw(V, T, bcs.b.astype(np.int64), bcs.bc)
-    problem = WeightProblem.build(V, T, bcs.b, bcs.bc)
-    ours, theirs = problem.energy(raw), problem.energy(W_igl)
+    cols = np.arange(rig.n_handles)[ORACLE_COLUMNS.get(name, slice(None))]
+    W_igl = igl.bbw(V, T, bcs.b.astype(np.int64), np.ascontiguousarray(bcs.bc[:, cols]))
+    problem = WeightProblem.build(V, T, bcs.b, bcs.bc[:, cols])
+    ours, theirs = problem.energy(raw[:, cols]), problem.energy(W_igl)
     assert np.all(ours <= theirs * (1 + 1e-6)), (ours - theirs) / theirs
     assert rw.weights.shape == (dom.n_input, rig.n_handles)
