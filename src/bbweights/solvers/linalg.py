@@ -38,7 +38,7 @@ def _cholmod_factor(A: sp.csr_matrix, natural_order: bool, simplicial: bool):
         raise SolverError(f"the 'cholmod' backend needs cvxopt ({exc}): pip install cvxopt") from exc
 
     n = A.shape[0]
-    # CHOLMOD reads the lower triangle: the entries of each CSR row left of the diagonal.
+    # CHOLMOD reads the lower triangle: the entries of each CSR row up to and on the diagonal.
     rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(A.indptr))
     low = A.indices <= rows
     S = spmatrix(matrix(A.data[low].astype(np.float64)), matrix(rows[low]),
