@@ -93,3 +93,24 @@ def test_natural_order_keeps_a_given_fill_reducing_order():
         x = factorize(sub, natural_order=True).solve(b)
         np.testing.assert_allclose(x, ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
     assert factorize(biharmonic_block(), backend="superlu").rank() is None
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_factorization_is_freed_as_soon_as_it_is_dropped(backend):
+    # The solvers make hundreds of factorizations of tens of MB each; one that only the cyclic garbage
+    # collector can free (a reference cycle) made the worker's memory grow with every column.
+    import gc
+    import weakref
+
+    H = biharmonic_block()
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        fac = factorize(H, backend=backend)
+        fac.solve(np.ones(H.shape[0]))
+        ref = weakref.ref(fac)
+        del fac
+        assert ref() is None
+    finally:
+        if enabled:
+            gc.enable()

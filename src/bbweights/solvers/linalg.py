@@ -105,19 +105,20 @@ class Factorization:
         self.backend = backend
         self.refine = refine
         self.mode = None  # CHOLMOD's "simplicial" or "supernodal"
+        # No bound method is kept on self: that would make a reference cycle, and a factor of tens of
+        # MB would then wait for the cyclic garbage collector (at 20,000 3-D vertices a worker's peak
+        # memory grew by 200 MB per column that way).
+        self._cholmod = self._lu = None
         if self.n == 0:
-            self._solve = lambda B: np.zeros_like(B)
             return
         if backend == "cholmod":
             self.mode = "simplicial" if self.A.nnz <= SIMPLICIAL_MAX_ROW_NNZ * self.n else "supernodal"
             self._cholmod = _cholmod_factor(self.A, natural_order, self.mode == "simplicial")
-            self._solve = self._cholmod_solve
         else:
             try:
                 self._lu = spla.splu(self.A.tocsc(), permc_spec="MMD_AT_PLUS_A")
             except RuntimeError as exc:
                 raise SolverError(f"LU factorization failed ({exc}); the matrix is singular") from exc
-            self._solve = self._lu.solve
 
     def permutation(self) -> np.ndarray | None:
         """The fill-reducing order of the rows, ``(n,)`` int, or None for SuperLU.
@@ -145,12 +146,16 @@ class Factorization:
         rank[perm] = np.arange(self.n)
         return rank
 
-    def _cholmod_solve(self, B: np.ndarray) -> np.ndarray:
-        from cvxopt import cholmod, matrix
+    def _solve(self, B: np.ndarray) -> np.ndarray:
+        if self._cholmod is not None:
+            from cvxopt import cholmod, matrix
 
-        X = matrix(np.asfortranarray(B, dtype=np.float64))  # a copy, solved in place
-        cholmod.solve(self._cholmod, X)
-        return np.array(X).reshape(B.shape)
+            X = matrix(np.asfortranarray(B, dtype=np.float64))  # a copy, solved in place
+            cholmod.solve(self._cholmod, X)
+            return np.array(X).reshape(B.shape)
+        if self._lu is not None:
+            return self._lu.solve(B)
+        return np.zeros_like(B)  # the empty matrix
 
     def solve(self, B: np.ndarray, refine: int | None = None) -> np.ndarray:
         """Solve ``A X = B`` for ``B (n,)`` or ``(n, k)``; returns an array of B's shape.
