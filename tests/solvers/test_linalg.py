@@ -64,6 +64,32 @@ def test_sparse_rows_are_factored_simplicially_and_wide_ones_supernodally():
         np.testing.assert_allclose(f.solve(B), ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
 
 
+def _is_ldl(f) -> bool:
+    """Whether CHOLMOD holds an LDL' factor: its D solve (sys=6) is the identity for an LL' one."""
+    from cvxopt import cholmod, matrix
+
+    d = matrix(np.ones(f.n))
+    cholmod.solve(f._cholmod, d, sys=6)
+    return not np.allclose(np.array(d), 1.0)
+
+
+def test_a_requested_mode_overrides_the_density_rule():
+    rng = np.random.default_rng(3)
+    A = biharmonic_block()  # sparse: simplicial LDL' by default
+    assert _is_ldl(factorize(A))
+    B = rng.standard_normal(A.shape[0])
+    ref = np.linalg.solve(A.toarray(), B)
+    f = factorize(A, mode="supernodal")
+    assert f.mode == "supernodal" and not _is_ldl(f)
+    np.testing.assert_allclose(f.solve(B), ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
+    wide = wide_spd_block()
+    assert not _is_ldl(factorize(wide))
+    g = factorize(wide, mode="simplicial")
+    assert g.mode == "simplicial" and _is_ldl(g)
+    with pytest.raises(SolverError, match="mode"):
+        factorize(A, mode="dense")
+
+
 def test_supernodal_factorization_refuses_an_indefinite_matrix():
     A = wide_spd_block().tolil()
     A[0, 0] = -1.0

@@ -203,8 +203,9 @@ class BoxQP:
                 idx = principal_rows(free, self._rank)
                 Hf = H[idx]
                 rhs = -(f[idx] + Hf @ x)  # x is zero on the free entries here
-                x[idx] = factorize(Hf[:, idx], backend=o.linear_solver,
-                                   natural_order=self._rank is not None).solve(rhs)
+                # Supernodal even for sparse 2-D blocks: each is factored once and solved twice.
+                x[idx] = factorize(Hf[:, idx], backend=o.linear_solver, natural_order=self._rank is not None,
+                                   mode="supernodal").solve(rhs)
             # Stop once the certified gap is small relative to the energy: the last iterations of an
             # active-set method only move entries whose values and multipliers are both near zero.
             grad = H @ x + f

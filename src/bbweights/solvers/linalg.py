@@ -90,6 +90,11 @@ class Factorization:
         order fills about as little and saves the ordering: on the hand, the
         analysis of the active-set solvers' free blocks takes a third of the
         time.
+    mode : {"simplicial", "supernodal"} or None
+        CHOLMOD's kind of factorization; None chooses by density as above.
+        Solvers that factor once and solve many times keep the default; the
+        box solver, which factors at every step and solves twice, asks for
+        "supernodal" (woody's 2-D free blocks: 1.7 times faster to factor).
 
     Raises
     ------
@@ -97,7 +102,8 @@ class Factorization:
         When the matrix is not positive definite or the backend fails.
     """
 
-    def __init__(self, A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural_order: bool = False):
+    def __init__(self, A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural_order: bool = False,
+                 mode: str | None = None):
         if backend not in BACKENDS:
             raise SolverError(f"linear-algebra backend must be one of {BACKENDS}, got {backend!r}")
         self.A = sp.csr_matrix(A)
@@ -112,7 +118,11 @@ class Factorization:
         if self.n == 0:
             return
         if backend == "cholmod":
-            self.mode = "simplicial" if self.A.nnz <= SIMPLICIAL_MAX_ROW_NNZ * self.n else "supernodal"
+            if mode is None:
+                mode = "simplicial" if self.A.nnz <= SIMPLICIAL_MAX_ROW_NNZ * self.n else "supernodal"
+            elif mode not in ("simplicial", "supernodal"):
+                raise SolverError(f"CHOLMOD mode must be 'simplicial' or 'supernodal', got {mode!r}")
+            self.mode = mode
             self._cholmod = _cholmod_factor(self.A, natural_order, self.mode == "simplicial")
         else:
             try:
@@ -182,6 +192,6 @@ def principal_rows(mask: np.ndarray, rank: np.ndarray | None) -> np.ndarray:
 
 
 def factorize(A: sp.spmatrix, backend: str = "cholmod", refine: int = 1,
-              natural_order: bool = False) -> Factorization:
+              natural_order: bool = False, mode: str | None = None) -> Factorization:
     """Factorize a sparse SPD matrix; see :class:`Factorization`."""
-    return Factorization(A, backend=backend, refine=refine, natural_order=natural_order)
+    return Factorization(A, backend=backend, refine=refine, natural_order=natural_order, mode=mode)
