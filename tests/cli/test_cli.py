@@ -186,6 +186,8 @@ def test_json_report_is_consistent_with_the_written_weights(square, square_run):
     assert rep["solver"]["status"] == "solved"
     its = rep["solver"]["iterations"]
     assert len(its) == W.shape[1] and all(isinstance(i, int) and i >= 1 for i in its)
+    # A biharmonic problem carries its Laplacian splitting, so the count is there (zero: small blocks).
+    assert rep["solver"]["cg_iterations"] == [0] * W.shape[1]
     assert rep["min_weight"] == W.min() and rep["max_weight"] == W.max()
     assert rep["partition_of_unity_error"] == pytest.approx(np.abs(W.sum(axis=1) - 1).max(), abs=1e-15)
     assert len(rep["energy"]) == W.shape[1] and all(e > 0 for e in rep["energy"])

@@ -171,3 +171,60 @@ def test_result_fields_are_filled():
     assert res.max_violation >= 0
     ref = solve_qp(H, F[:, 0], lo=0.0, hi=1.0)
     assert ref.solver == "clarabel" and ref.iterations.shape == (1,) and ref.x.shape == (H.shape[0], 1)
+
+
+def cube_bbw_problem(m: int = 6):
+    """A small 3-D biharmonic weight problem (Kuhn cube, two handles at opposite corners' faces)."""
+    from bbweights.methods.problem import WeightProblem
+    from tests.test_fem import cube_tets
+
+    V, T = cube_tets(m)
+    b = np.flatnonzero((V[:, 0] == 0) | (V[:, 0] == 1))  # the faces x = 0 and x = 1
+    bc = np.zeros((len(b), 3))
+    bc[:, 0] = V[b, 0] == 0
+    bc[:, 1] = (V[b, 0] == 1) & (V[b, 1] < 0.5)
+    bc[:, 2] = (V[b, 0] == 1) & (V[b, 1] >= 0.5)
+    return WeightProblem.build(V, T, b, bc)
+
+
+def test_laplacian_splitting_bounds_the_biharmonic_matrix_from_below():
+    P = cube_bbw_problem()
+    L, m = P.laplacian
+    low = (L @ sp.diags(1.0 / m) @ L).toarray()
+    gap = P.H.toarray() - low  # the free blocks' boundary-ring term: positive semi-definite
+    assert np.linalg.eigvalsh(gap).min() >= -1e-10 * np.abs(P.H).max()
+    assert np.abs(gap).max() > 1e-3 * np.abs(P.H).max()  # and not zero: a real approximation
+    assert np.linalg.eigvalsh(L.toarray()).min() > 0  # L on the unknowns is positive definite
+
+
+def test_preconditioned_cg_blocks_give_the_factored_answer():
+    P = cube_bbw_problem()
+    assert P.H.nnz > 30 * P.H.shape[0]  # dense enough to take the 3-D route
+    direct = BoxQP(P.H, BoxQPOptions(workers=1), laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy)
+    assert direct.success and direct.cg_iterations.sum() == 0  # blocks below pcg_min_rows are factored
+    pcg = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0), laplacian=P.laplacian).solve(
+        P.F, offset=P.fixed_energy)
+    assert pcg.success
+    assert np.all(pcg.cg_iterations > 0)
+    np.testing.assert_allclose(pcg.x, direct.x, atol=1e-8)
+    np.testing.assert_array_equal(pcg.iterations, direct.iterations)
+    assert pcg.factorizations == direct.factorizations  # one Laplacian factor per step instead
+    ref = solve_qp(P.H, P.F[:, 1], lo=0.0, hi=1.0, backend="clarabel", tol=1e-10)
+    assert pcg.objective[1] <= ref.objective[0] + BoxQPOptions().gap_tol * abs(ref.objective[0] + P.fixed_energy[1])
+    # Conjugate gradients that run out of iterations hand the block to a factorization.
+    capped = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0, pcg_max_iter=1), laplacian=P.laplacian).solve(
+        P.F, offset=P.fixed_energy)
+    assert capped.success
+    np.testing.assert_allclose(capped.x, direct.x, atol=1e-8)
+    assert capped.factorizations > direct.factorizations
+
+
+def test_laplacian_splitting_of_the_wrong_shape_is_refused():
+    from bbweights.errors import InputError
+
+    P = cube_bbw_problem(3)
+    L, m = P.laplacian
+    with pytest.raises(InputError, match="laplacian"):
+        BoxQP(P.H, laplacian=(L[:-1, :-1], m[:-1]))
+    with pytest.raises(InputError, match="positive"):
+        BoxQP(P.H, laplacian=(L, -m))

@@ -65,6 +65,7 @@ def weights_report(rw, method: str, seconds: float) -> dict:
             "max_violation_before_clipping": float(s.max_violation),
             "fallbacks": [bool(f) for f in s.fallbacks],
             "duality_gap": [float(g) for g in s.duality_gap] if s.duality_gap is not None else None,
+            "cg_iterations": [int(k) for k in s.cg_iterations] if s.cg_iterations is not None else None,
             "seconds": float(s.seconds),
         }
     else:

@@ -108,7 +108,8 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
         cons = column_constraints(P, constraints)
         LO = np.stack([c.lo for c in cons], 1)
         HI = np.stack([c.hi for c in cons], 1)
-        res = BoxQP(P.H, options).solve(P.F, lo=LO, hi=HI, x0=X0, offset=P.fixed_energy, progress=progress)
+        res = BoxQP(P.H, options, laplacian=P.laplacian).solve(P.F, lo=LO, hi=HI, x0=X0, offset=P.fixed_energy,
+                                                              progress=progress)
         if constraints.has_rows and res.success:
             # The box solution's active sets are most of the final ones: a warm start for the rows.
             res = solve_columns(P, cons, constraints, x0=res.x, progress=progress)
@@ -120,7 +121,8 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
         else:
             res = _coupled_reference(P, solver)
     elif solver == "pdas":
-        res = BoxQP(P.H, options).solve(P.F, lo=0.0, hi=1.0, x0=X0, offset=P.fixed_energy, progress=progress)
+        res = BoxQP(P.H, options, laplacian=P.laplacian).solve(P.F, lo=0.0, hi=1.0, x0=X0, offset=P.fixed_energy,
+                                                              progress=progress)
     else:
         res = _per_column_reference(P, solver, progress)
     if not res.success:

@@ -15,7 +15,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError, RigError
-from ..fem import k_harmonic_energy
+from ..fem import cotangent_laplacian, k_harmonic_energy, mass_matrix
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,12 @@ class WeightProblem:
         Linear terms ``Q_Ib bc``.
     k : int
         Order of the energy.
+    laplacian : (L (n - k, n - k) sparse, m (n - k,) float) or None
+        For ``k = 2``, the splitting ``H = (-Lc) M^-1 (-Lc)`` restricted to the
+        unknowns: ``L`` is ``-Lc`` (cotangent Laplacian, positive
+        semi-definite) on the unknowns' rows and columns, ``m`` their lumped
+        masses. :class:`~bbweights.solvers.box_qp.BoxQP` preconditions large
+        free blocks with it. None for other orders.
     """
 
     Q: sp.csr_matrix
@@ -47,6 +53,7 @@ class WeightProblem:
     H: sp.csr_matrix
     F: np.ndarray
     k: int
+    laplacian: tuple[sp.csr_matrix, np.ndarray] | None = None
 
     @classmethod
     def build(cls, V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, k: int = 2) -> "WeightProblem":
@@ -90,12 +97,19 @@ class WeightProblem:
                 v = int(np.flatnonzero(label == c)[0])
                 raise RigError(f"the mesh has {ncomp} connected parts and the part containing vertex {v} "
                                "holds no handle, so its weights are undefined")
-        Q = sp.csr_matrix(k_harmonic_energy(V, T, k=k))
+        L = cotangent_laplacian(V, T)
+        M = mass_matrix(V, T) if k > 1 else None
+        Q = sp.csr_matrix(k_harmonic_energy(None, None, k=k, L=L, M=M))
         mask = np.ones(n, bool)
         mask[b] = False
         free = np.flatnonzero(mask)
         Qf = Q[free]
-        return cls(Q=Q, b=b, bc=bc, free=free, H=sp.csr_matrix(Qf[:, free]), F=Qf[:, b] @ bc, k=k)
+        split = None
+        if k == 2:
+            Lu = sp.csr_matrix(-L)[free][:, free]
+            split = (sp.csr_matrix(Lu), M.diagonal()[free])
+        return cls(Q=Q, b=b, bc=bc, free=free, H=sp.csr_matrix(Qf[:, free]), F=Qf[:, b] @ bc, k=k,
+                   laplacian=split)
 
     @property
     def n(self) -> int:

@@ -46,6 +46,36 @@ side of 1e-4 after 400 iterations (5 to 6 s). CHOLMOD rank updates cost
 refactoring the free block where, as on the bunny, 300 to 1,800 entries
 change per step. What does pay is making each step cheaper (the set test
 and the reused ordering in :meth:`BoxQP._active_set_column`).
+
+More that did not pay, measured on the hand's columns 4, 1 and 0 (47 steps,
+2.9 s on one core) unless said otherwise:
+
+- The contact is strong. Freeing one more ring of vertices around the exact
+  support lowers the energy by 1.3 % and sends the first solve down to
+  -0.57; 40 to 50 % of the entries freed at a step are fixed again at the
+  next. Removing only entries next to the active set changes nothing (all
+  of them are). Fixing only entries below -3e-5 .. -3e-4 (below a multiple
+  of the gap: no change) takes, over all columns, 197 to 448 steps on the
+  hand against 221, and longer even at 197 (larger free blocks), and 292 to
+  299 on woody-points-2d against 172.
+- Thresholding the unconstrained start at +-1e-4 .. 1e-2 of its maximum: 64
+  to 72 steps on five columns, against 64.
+- Inexact steps: conjugate gradients on the new free block, preconditioned by
+  the previous step's factor, gain a digit per 10 iterations (1.6 ms each,
+  against about 50 ms for a new factorization). Stopping them at 1e-4 or
+  1e-6 and refactoring only when they need over 25 iterations takes 72 to 78
+  steps and is no faster (2.9 to 3.9 s).
+- A nested-dissection order (METIS) instead of CHOLMOD's AMD: 4 bunny
+  columns in 10.6 s against 10.7 to 11.1 s.
+
+What pays on large 3-D meshes: conjugate gradients on the free block
+``H_FF = (L M^-1 L)_FF``, preconditioned by ``L_FF M_F^-1 L_FF`` (two solves
+with a factor of the Laplacian block, which fills about a third as much),
+converge in 23 to 33 iterations to 1e-11 at every size measured. On the hand's
+widest block (4,759 rows) that takes about 80 ms against 58 ms for factoring
+``H_FF``; on the 30-bone limb at 20,000 vertices 0.21 s against 0.76 s
+(11,672 rows). Blocks from ``pcg_min_rows`` up take that route when the
+caller passes the splitting (``laplacian``), as ``bbw`` does.
 """
 from __future__ import annotations
 
@@ -56,7 +86,8 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from .linalg import factorize, principal_rows
+from ..errors import InputError, SolverError
+from .linalg import SIMPLICIAL_MAX_ROW_NNZ, factorize, principal_rows
 from .parallel import column_workers, map_columns
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
@@ -98,6 +129,20 @@ class BoxQPOptions:
     workers : int or None
         Processes solving columns side by side; None uses every core when the
         problem is large enough to gain from it, 1 solves in this process.
+    pcg_min_rows : int
+        Where :class:`BoxQP` is given a Laplacian splitting, free blocks with
+        at least this many rows and more than ``SIMPLICIAL_MAX_ROW_NNZ``
+        non-zeros per row (3-D) are solved by conjugate gradients instead of
+        a factorization (see :class:`BoxQP`). Measured on the 30-bone limb at
+        20,000 vertices: 0.21 s against 0.76 s for a block of 11,672 rows,
+        0.23 against 0.36 s for 9,575 rows; on the hand (4,759 rows) about
+        80 against 58 ms.
+    pcg_rtol : float
+        Relative residual at which those conjugate gradients stop (a factor
+        with one refinement step reaches about 1e-12 on these blocks).
+    pcg_max_iter : int
+        Conjugate-gradient iterations before the block is factored after all
+        (they take 23 to 33 on the shared cases and the limb).
     """
 
     max_iter: int = 300
@@ -107,6 +152,9 @@ class BoxQPOptions:
     fallback: str | None = "clarabel"
     linear_solver: str = "cholmod"
     workers: int | None = None
+    pcg_min_rows: int = 8000
+    pcg_rtol: float = 1e-11
+    pcg_max_iter: int = 200
 
 
 def _as_columns(a, shape) -> np.ndarray:
@@ -125,6 +173,15 @@ class BoxQP:
         Symmetric positive definite matrix.
     options : BoxQPOptions or None
         None means the defaults.
+    laplacian : (L (n, n) sparse, m (n,) float) or None
+        A splitting of a biharmonic ``H``: ``L`` the (positive semi-definite)
+        Laplacian's rows and columns of the unknowns, ``m`` their lumped
+        masses, where ``H`` is ``Lfull M^-1 Lfull`` restricted to the
+        unknowns. Then ``H_FF >= L_FF M_F^-1 L_FF`` on every free block, the
+        difference being a term of the block's boundary ring, and two
+        solves with ``L_FF``, whose factor holds about a third of the
+        entries of ``H_FF``'s, precondition conjugate gradients on large 3-D
+        blocks (``pcg_min_rows``): 23 to 33 iterations reach 1e-11.
 
     Examples
     --------
@@ -135,7 +192,8 @@ class BoxQP:
     ('solved', [1.0, 0.0])
     """
 
-    def __init__(self, H: sp.spmatrix, options: BoxQPOptions | None = None):
+    def __init__(self, H: sp.spmatrix, options: BoxQPOptions | None = None,
+                 laplacian: tuple[sp.spmatrix, np.ndarray] | None = None):
         self.H = sp.csr_matrix(H)
         self.n = self.H.shape[0]
         self.options = options or BoxQPOptions()
@@ -145,6 +203,15 @@ class BoxQP:
         self._factor = None
         self._rank = None
         self._absH = abs(self.H)
+        self._laplacian = None
+        if laplacian is not None:
+            L, m = sp.csr_matrix(laplacian[0]), np.asarray(laplacian[1], dtype=float)
+            if L.shape != self.H.shape or m.shape != (self.n,):
+                raise InputError(f"laplacian must be an ({self.n}, {self.n}) matrix and ({self.n},) masses, "
+                                 f"got {L.shape} and {m.shape}")
+            if not np.all(m > 0):
+                raise InputError("laplacian masses must be positive")
+            self._laplacian = (L, m)
 
     def _full_factor(self):
         """The factorization of ``H`` (made once), and with it the fill-reducing rank of each row."""
@@ -187,8 +254,62 @@ class BoxQP:
             primal = 0.5 * xHx + f @ xc
         return xc, primal, max(primal - dual, 0.0)
 
+    def _solve_block(self, idx, A, rhs, guess):
+        """``A x = rhs`` on the free block ``A = H[idx][:, idx]``: (x, factorizations, CG iterations).
+
+        Large 3-D blocks with a Laplacian splitting go to :meth:`_pcg` (see
+        ``pcg_min_rows``); the rest, and blocks where it does not converge,
+        are factored.
+        """
+        o = self.options
+        cg = 0
+        if (self._laplacian is not None and len(idx) >= o.pcg_min_rows
+                and A.nnz > SIMPLICIAL_MAX_ROW_NNZ * len(idx)):
+            x, cg = self._pcg(idx, A, rhs, guess)
+            if x is not None:
+                return x, 1, cg
+        # Supernodal even for sparse 2-D blocks: each is factored once and solved twice.
+        x = factorize(A, backend=o.linear_solver, natural_order=self._rank is not None,
+                      mode="supernodal").solve(rhs)
+        return x, 1 + (cg > 0), cg
+
+    def _pcg(self, idx, A, rhs, guess):
+        """Conjugate gradients on ``A x = rhs`` preconditioned by ``(L_FF M_F^-1 L_FF)^-1``: (x or None, iterations).
+
+        None when ``L_FF`` does not factor or the iterations run out.
+        """
+        o = self.options
+        L, m = self._laplacian
+        try:  # its own fill-reducing order: the biharmonic one fills it by 60 % more
+            fL = factorize(L[idx][:, idx], backend=o.linear_solver, mode="supernodal")
+        except SolverError:
+            return None, 0
+        mf = m[idx]
+
+        def precondition(r):
+            return fL.solve(mf * fL.solve(r, refine=0), refine=0)
+
+        x = guess.copy()
+        r = rhs - A @ x
+        z = precondition(r)
+        p = z.copy()
+        rz = r @ z
+        stop = o.pcg_rtol * np.linalg.norm(rhs)
+        for k in range(1, o.pcg_max_iter + 1):
+            Ap = A @ p
+            alpha = rz / (p @ Ap)
+            x += alpha * p
+            r -= alpha * Ap
+            if np.linalg.norm(r) <= stop:
+                return x, k
+            z = precondition(r)
+            rz_new = r @ z
+            p = z + (rz_new / rz) * p
+            rz = rz_new
+        return None, o.pcg_max_iter
+
     def _active_set_column(self, f, lo, hi, x0, offset):
-        """PDAS on one column; returns (x unclipped, iterations, converged, relative gap)."""
+        """PDAS on one column: (x unclipped, iterations, converged, relative gap, factorizations, CG iterations)."""
         H, d, o = self.H, self.diagonal, self.options
         self._full_factor()  # sets the rank that orders the free blocks
         width = hi - lo
@@ -196,6 +317,7 @@ class BoxQP:
         at_lo, at_hi = x0 <= lo, x0 >= hi
         seen = set()
         x, gap = x0, np.inf
+        x_prev, nfac, cg = np.clip(x0, lo, hi), 0, 0  # x_prev: the conjugate gradients' warm start
         for it in range(1, o.max_iter + 1):
             free = ~(at_lo | at_hi)
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
@@ -203,9 +325,10 @@ class BoxQP:
                 idx = principal_rows(free, self._rank)
                 Hf = H[idx]
                 rhs = -(f[idx] + Hf @ x)  # x is zero on the free entries here
-                # Supernodal even for sparse 2-D blocks: each is factored once and solved twice.
-                x[idx] = factorize(Hf[:, idx], backend=o.linear_solver, natural_order=self._rank is not None,
-                                   mode="supernodal").solve(rhs)
+                x[idx], k_fac, k_cg = self._solve_block(idx, Hf[:, idx], rhs, x_prev[idx])
+                nfac += k_fac
+                cg += k_cg
+            x_prev = x
             # Stop once the certified gap is small relative to the energy: the last iterations of an
             # active-set method only move entries whose values and multipliers are both near zero.
             grad = H @ x + f
@@ -213,7 +336,7 @@ class BoxQP:
             with np.errstate(over="ignore"):
                 gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny) if gap_abs > 0 else 0.0
             if gap <= o.gap_tol:
-                return x, it, True, gap
+                return x, it, True, gap, nfac, cg
             g = grad / d
             # An entry within tol of a bound goes onto it. Biharmonic weights decay to values of 1e-10
             # and below over much of the shape; left free, such entries sat in every factorization
@@ -222,18 +345,18 @@ class BoxQP:
             new_lo = (free & (x < lo + tol)) | (at_lo & (g > -tol))
             new_hi = (free & (x > hi - tol)) | (at_hi & (g < tol))
             if np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi):
-                return x, it, True, gap
+                return x, it, True, gap, nfac, cg
             key = (np.packbits(new_lo).tobytes(), np.packbits(new_hi).tobytes())
             if key in seen:
-                return x, it, False, gap
+                return x, it, False, gap, nfac, cg
             seen.add(key)
             at_lo, at_hi = new_lo, new_hi
-        return x, o.max_iter, False, gap
+        return x, o.max_iter, False, gap, nfac, cg
 
     def _column(self, f, lo, hi, x0, offset):
-        """One column with its fallback: (x, iterations, factorizations, converged, gap, fell_back)."""
-        x, it, conv, gap = self._active_set_column(f, lo, hi, x0, offset)
-        iters, nfac, fell = it, it, False
+        """One column with its fallback: (x, iterations, factorizations, converged, gap, fell_back, CG iterations)."""
+        x, it, conv, gap, nfac, cg = self._active_set_column(f, lo, hi, x0, offset)
+        iters, fell = it, False
         if not conv and self.options.fallback:
             from .reference import solve_qp
 
@@ -243,11 +366,12 @@ class BoxQP:
             width = hi - lo
             snap = FALLBACK_SNAP * np.where(np.isfinite(width), width, 1.0)
             x0 = np.where(ref.x[:, 0] <= lo + snap, lo, np.where(ref.x[:, 0] >= hi - snap, hi, ref.x[:, 0]))
-            x, it, conv, gap = self._active_set_column(f, lo, hi, x0, offset)
+            x, it, conv, gap, nfac2, cg2 = self._active_set_column(f, lo, hi, x0, offset)
             iters += it + int(ref.iterations[0])
-            nfac += it + int(ref.iterations[0])
+            nfac += nfac2 + int(ref.iterations[0])
+            cg += cg2
             fell = True
-        return x, iters, nfac, conv, gap, fell
+        return x, iters, nfac, conv, gap, fell, cg
 
     def _columns(self, F, LO, HI, X0, offsets):
         """Yield ``(j, column result)`` for every column, in worker processes when that pays."""
@@ -301,12 +425,13 @@ class BoxQP:
         X = np.empty_like(F2)
         iters = np.zeros(m, dtype=np.int64)
         fallbacks = np.zeros(m, dtype=bool)
+        cg_iters = np.zeros(m, dtype=np.int64)
         nfac = 1 if x0 is None else 0
         ok = np.zeros(m, dtype=bool)
         done = 0
-        for j, (x, it, nf, conv, gap, fell) in self._columns(F2, LO, HI, X0, offsets):
+        for j, (x, it, nf, conv, gap, fell, cg) in self._columns(F2, LO, HI, X0, offsets):
             X[:, j] = x
-            iters[j], gaps[j], ok[j], fallbacks[j] = it, gap, conv, fell
+            iters[j], gaps[j], ok[j], fallbacks[j], cg_iters[j] = it, gap, conv, fell, cg
             nfac += nf
             done += 1
             if progress is not None:
@@ -323,7 +448,8 @@ class BoxQP:
         return QPResult(x=X, status=status, message=message, solver="pdas", iterations=iters,
                         factorizations=nfac, objective=quadratic_objective(self.H, F2, X),
                         max_violation=violation, kkt_residual=kkt, seconds=time.perf_counter() - t0,
-                        fallbacks=fallbacks, duality_gap=gaps)
+                        fallbacks=fallbacks, duality_gap=gaps,
+                        cg_iterations=cg_iters if self._laplacian is not None else None)
 
 
 def solve_box_qp(H: sp.spmatrix, F: np.ndarray, lo=0.0, hi=1.0, x0: np.ndarray | None = None,

@@ -49,6 +49,10 @@ class QPResult:
     duality_gap : (m,) float
         Certified upper bound on each column's distance to the optimal energy,
         relative to the energy (NaN where the backend gives none).
+    cg_iterations : (m,) int or None
+        Conjugate-gradient iterations per column where free blocks were solved
+        iteratively (:class:`~bbweights.solvers.box_qp.BoxQP` with a Laplacian
+        splitting), None where the backend had none to use.
     """
 
     x: np.ndarray
@@ -63,6 +67,7 @@ class QPResult:
     seconds: float
     fallbacks: np.ndarray = field(default=None)
     duality_gap: np.ndarray = field(default=None)
+    cg_iterations: np.ndarray = field(default=None)
 
     @property
     def success(self) -> bool:

@@ -20,6 +20,13 @@ is a single back-substitution (without refinement: conjugate gradients
 corrects its own errors) instead of one per column. ``D^{-1/2} H D^{-1/2}``,
 where ``D`` counts the free entries of each row, preconditions it: it is
 ``S^{-1}`` exactly when no entry is fixed.
+
+Measured on woody-points-2d (19 steps, 1,549 CG iterations, 5.1 s), not
+better: starting from the per-handle solution, normalized (21 steps; its zero
+set differs from the coupled one in 2,683 of 11,604 entries); eliminating the
+row sums instead (one free entry per row expressed by the others, then one
+sparse Cholesky per step of the remaining 11,000 unknowns, 70 to 140
+non-zeros per row): 20 steps, 0.27 s per factorization, 6.1 s.
 """
 from __future__ import annotations
 
