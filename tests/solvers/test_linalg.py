@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from bbweights.errors import SolverError
 from bbweights.fem import k_harmonic_energy
@@ -140,3 +141,37 @@ def test_a_factorization_is_freed_as_soon_as_it_is_dropped(backend):
     finally:
         if enabled:
             gc.enable()
+
+
+def grid_laplacian_3d(k: int) -> sp.csr_matrix:
+    """The 7-point Laplacian of a k^3 grid plus a small shift: SPD, with a 3-D fill pattern."""
+    d = sp.diags([-np.ones(k - 1), 2 * np.ones(k), -np.ones(k - 1)], [-1, 0, 1])
+    I = sp.identity(k)
+    A = sp.kron(sp.kron(d, I), I) + sp.kron(sp.kron(I, d), I) + sp.kron(sp.kron(I, I), d)
+    return sp.csr_matrix(A + 1e-3 * sp.identity(k ** 3))
+
+
+def _factor_nnz(f) -> int:
+    from cvxopt import cholmod
+
+    return len(cholmod.getfactor(f._cholmod))  # converts the factor in place: only for throwaway ones
+
+
+def test_large_matrices_are_ordered_by_nested_dissection(monkeypatch):
+    from bbweights.solvers import linalg
+    from bbweights.solvers.linalg import nested_dissection
+
+    A = grid_laplacian_3d(16)  # 4,096 rows
+    perm = nested_dissection(A)
+    assert np.array_equal(np.sort(perm), np.arange(A.shape[0]))
+    amd = factorize(A)
+    monkeypatch.setattr(linalg, "NESTED_DISSECTION_MIN_ROWS", 1000)
+    nd = factorize(A)
+    # CHOLMOD takes METIS's order (up to postordering, which keeps the root, the last pivot, in place)
+    # and fills less than with its own AMD on this 3-D grid.
+    assert nd.permutation()[-1] == perm[-1]
+    assert not np.array_equal(nd.permutation(), amd.permutation())
+    B = np.random.default_rng(4).standard_normal(A.shape[0])
+    ref = spla.spsolve(A.tocsc(), B)
+    np.testing.assert_allclose(nd.solve(B), ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+    assert _factor_nnz(factorize(A)) < 0.9 * _factor_nnz(amd)

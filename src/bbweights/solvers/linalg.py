@@ -26,10 +26,32 @@ BACKENDS = ("cholmod", "superlu")
 # Above this many non-zeros per row CHOLMOD factors supernodally (see Factorization).
 SIMPLICIAL_MAX_ROW_NNZ = 30
 
+# From this many rows on, a nested-dissection order (METIS) replaces CHOLMOD's AMD. Measured on the
+# 30-bone limb at 96,367 vertices (one thread): its full biharmonic matrix factors in 34 s (4.9 s of
+# ordering) instead of 58 s, Laplacian blocks of 28,810 and 48,018 rows in 1.5 and 3.0 s instead of
+# 3.0 and 6.0 s, with solves a third faster; at 20,000 rows the ordering costs what it saves.
+NESTED_DISSECTION_MIN_ROWS = 25_000
 
-def _cholmod_factor(A: sp.csr_matrix, natural_order: bool, simplicial: bool):
+
+def nested_dissection(A: sp.spmatrix) -> np.ndarray:
+    """METIS's nested-dissection order of the graph of ``A``'s off-diagonal pattern.
+
+    Returns ``perm (n,)`` int: ``A[perm][:, perm]`` fills little when factored
+    in its given order. ``A`` must be structurally symmetric.
+    """
+    import pymetis
+
+    C = sp.coo_matrix(A)
+    off = C.row != C.col
+    G = sp.csr_matrix((np.ones(int(off.sum())), (C.row[off], C.col[off])), shape=A.shape)
+    perm, _ = pymetis.nested_dissection(adjacency=pymetis.CSRAdjacency(adj_starts=G.indptr, adjacent=G.indices))
+    return np.asarray(perm, dtype=np.int64)
+
+
+def _cholmod_factor(A: sp.csr_matrix, order: np.ndarray | None, simplicial: bool):
     """CHOLMOD's LL' (supernodal) or LDL' (simplicial) of ``A`` through cvxopt.
 
+    ``order`` is the fill-reducing order to use, None to let CHOLMOD choose.
     Raises SolverError where ``A`` is not positive definite.
     """
     try:
@@ -46,9 +68,9 @@ def _cholmod_factor(A: sp.csr_matrix, natural_order: bool, simplicial: bool):
     saved = dict(cholmod.options)  # cvxopt's options are global: leave them as found
     # nmethods=1 takes the given order as it is; by default CHOLMOD also tries AMD, which on the hand's
     # free blocks triples the analysis time to save 8 % of the fill.
-    cholmod.options.update(supernodal=0 if simplicial else 2, nmethods=1 if natural_order else 0)
+    cholmod.options.update(supernodal=0 if simplicial else 2, nmethods=1 if order is not None else 0)
     try:
-        F = cholmod.symbolic(S, p=matrix(np.arange(n, dtype=np.int64))) if natural_order else cholmod.symbolic(S)
+        F = cholmod.symbolic(S) if order is None else cholmod.symbolic(S, p=matrix(order.astype(np.int64)))
         cholmod.numeric(S, F)  # supernodal LL' raises ArithmeticError on a non-positive pivot
         if simplicial:  # LDL' accepts indefinite matrices: D^-1 applied to ones must be positive
             d = matrix(np.ones(n))
@@ -89,7 +111,9 @@ class Factorization:
         fill-reducing order is known (:meth:`rank`), taking their rows in that
         order fills about as little and saves the ordering: on the hand, the
         analysis of the active-set solvers' free blocks takes a third of the
-        time.
+        time. Otherwise CHOLMOD orders by AMD, or, from
+        ``NESTED_DISSECTION_MIN_ROWS`` rows on, METIS does
+        (:func:`nested_dissection`).
     mode : {"simplicial", "supernodal"} or None
         CHOLMOD's kind of factorization; None chooses by density as above.
         Solvers that factor once and solve many times keep the default; the
@@ -123,7 +147,12 @@ class Factorization:
             elif mode not in ("simplicial", "supernodal"):
                 raise SolverError(f"CHOLMOD mode must be 'simplicial' or 'supernodal', got {mode!r}")
             self.mode = mode
-            self._cholmod = _cholmod_factor(self.A, natural_order, self.mode == "simplicial")
+            order = None
+            if natural_order:
+                order = np.arange(self.n)
+            elif self.n >= NESTED_DISSECTION_MIN_ROWS:
+                order = nested_dissection(self.A)
+            self._cholmod = _cholmod_factor(self.A, order, self.mode == "simplicial")
         else:
             try:
                 self._lu = spla.splu(self.A.tocsc(), permc_spec="MMD_AT_PLUS_A")
