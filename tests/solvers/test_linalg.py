@@ -143,12 +143,10 @@ def test_a_factorization_is_freed_as_soon_as_it_is_dropped(backend):
             gc.enable()
 
 
-def grid_laplacian_3d(k: int) -> sp.csr_matrix:
-    """The 7-point Laplacian of a k^3 grid plus a small shift: SPD, with a 3-D fill pattern."""
-    d = sp.diags([-np.ones(k - 1), 2 * np.ones(k), -np.ones(k - 1)], [-1, 0, 1])
-    I = sp.identity(k)
-    A = sp.kron(sp.kron(d, I), I) + sp.kron(sp.kron(I, d), I) + sp.kron(sp.kron(I, I), d)
-    return sp.csr_matrix(A + 1e-3 * sp.identity(k ** 3))
+def grid_kron_3d(k: int) -> sp.csr_matrix:
+    """``T (x) T (x) T`` for the k-point 1-D Laplacian ``T``: SPD, 27 non-zeros per row, a 3-D fill pattern."""
+    T = sp.diags([-np.ones(k - 1), 2.01 * np.ones(k), -np.ones(k - 1)], [-1, 0, 1])
+    return sp.csr_matrix(sp.kron(sp.kron(T, T), T))
 
 
 def _factor_nnz(f) -> int:
@@ -161,17 +159,21 @@ def test_large_matrices_are_ordered_by_nested_dissection(monkeypatch):
     from bbweights.solvers import linalg
     from bbweights.solvers.linalg import nested_dissection
 
-    A = grid_laplacian_3d(16)  # 4,096 rows
+    A = grid_kron_3d(16)  # 4,096 rows
     perm = nested_dissection(A)
     assert np.array_equal(np.sort(perm), np.arange(A.shape[0]))
     amd = factorize(A)
+    amd_perm = amd.permutation()
     monkeypatch.setattr(linalg, "NESTED_DISSECTION_MIN_ROWS", 1000)
     nd = factorize(A)
     # CHOLMOD takes METIS's order (up to postordering, which keeps the root, the last pivot, in place)
     # and fills less than with its own AMD on this 3-D grid.
     assert nd.permutation()[-1] == perm[-1]
-    assert not np.array_equal(nd.permutation(), amd.permutation())
+    assert not np.array_equal(nd.permutation(), amd_perm)
     B = np.random.default_rng(4).standard_normal(A.shape[0])
     ref = spla.spsolve(A.tocsc(), B)
     np.testing.assert_allclose(nd.solve(B), ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
     assert _factor_nnz(factorize(A)) < 0.9 * _factor_nnz(amd)
+    # Sparse (2-D-like) matrices keep AMD however large: there METIS costs more than it saves.
+    monkeypatch.setattr(linalg, "NESTED_DISSECTION_MIN_ROW_NNZ", 30)
+    assert np.array_equal(factorize(A).permutation(), amd_perm)

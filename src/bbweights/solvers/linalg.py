@@ -26,11 +26,15 @@ BACKENDS = ("cholmod", "superlu")
 # Above this many non-zeros per row CHOLMOD factors supernodally (see Factorization).
 SIMPLICIAL_MAX_ROW_NNZ = 30
 
-# From this many rows on, a nested-dissection order (METIS) replaces CHOLMOD's AMD. Measured on the
-# 30-bone limb at 96,367 vertices (one thread): its full biharmonic matrix factors in 34 s (4.9 s of
-# ordering) instead of 58 s, Laplacian blocks of 28,810 and 48,018 rows in 1.5 and 3.0 s instead of
-# 3.0 and 6.0 s, with solves a third faster; at 20,000 rows the ordering costs what it saves.
+# From this many rows on, and with more than NESTED_DISSECTION_MIN_ROW_NNZ non-zeros per row (3-D
+# meshes: 15 for a Laplacian, 60 for the biharmonic energy), a nested-dissection order (METIS)
+# replaces CHOLMOD's AMD. Measured on the 30-bone limb at 96,367 vertices (one thread): its full
+# biharmonic matrix factors in 34 s (4.9 s of ordering) instead of 58 s, Laplacian blocks of 28,810
+# and 48,018 rows in 1.5 and 3.0 s instead of 3.0 and 6.0 s, with solves a third faster; at 20,000
+# rows the ordering costs what it saves. On a 2-D mesh of 48,885 vertices it does not pay: 2.20
+# against 2.12 s for the biharmonic matrix, 0.64 against 0.31 s for the Laplacian (7 per row).
 NESTED_DISSECTION_MIN_ROWS = 25_000
+NESTED_DISSECTION_MIN_ROW_NNZ = 10
 
 
 def nested_dissection(A: sp.spmatrix) -> np.ndarray:
@@ -111,9 +115,9 @@ class Factorization:
         fill-reducing order is known (:meth:`rank`), taking their rows in that
         order fills about as little and saves the ordering: on the hand, the
         analysis of the active-set solvers' free blocks takes a third of the
-        time. Otherwise CHOLMOD orders by AMD, or, from
-        ``NESTED_DISSECTION_MIN_ROWS`` rows on, METIS does
-        (:func:`nested_dissection`).
+        time. Otherwise CHOLMOD orders by AMD, or, for large 3-D matrices
+        (``NESTED_DISSECTION_MIN_ROWS``, ``NESTED_DISSECTION_MIN_ROW_NNZ``),
+        METIS does (:func:`nested_dissection`).
     mode : {"simplicial", "supernodal"} or None
         CHOLMOD's kind of factorization; None chooses by density as above.
         Solvers that factor once and solve many times keep the default; the
@@ -150,7 +154,7 @@ class Factorization:
             order = None
             if natural_order:
                 order = np.arange(self.n)
-            elif self.n >= NESTED_DISSECTION_MIN_ROWS:
+            elif self.n >= NESTED_DISSECTION_MIN_ROWS and self.A.nnz > NESTED_DISSECTION_MIN_ROW_NNZ * self.n:
                 order = nested_dissection(self.A)
             self._cholmod = _cholmod_factor(self.A, order, self.mode == "simplicial")
         else:
