@@ -205,7 +205,7 @@ def test_preconditioned_cg_blocks_give_the_factored_answer():
     pcg = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0), laplacian=P.laplacian).solve(
         P.F, offset=P.fixed_energy)
     assert pcg.success
-    assert np.all(pcg.cg_iterations > 0)
+    assert pcg.cg_iterations.sum() > 0  # a column whose start is already exact needs none
     np.testing.assert_allclose(pcg.x, direct.x, atol=1e-8)
     np.testing.assert_array_equal(pcg.iterations, direct.iterations)
     assert pcg.factorizations == direct.factorizations  # one Laplacian factor per step instead

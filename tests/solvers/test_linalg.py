@@ -177,3 +177,21 @@ def test_large_matrices_are_ordered_by_nested_dissection(monkeypatch):
     # Sparse (2-D-like) matrices keep AMD however large: there METIS costs more than it saves.
     monkeypatch.setattr(linalg, "NESTED_DISSECTION_MIN_ROW_NNZ", 30)
     assert np.array_equal(factorize(A).permutation(), amd_perm)
+
+
+def test_conjugate_gradients_match_a_dense_solve():
+    from bbweights.solvers.linalg import conjugate_gradients
+
+    rng = np.random.default_rng(5)
+    R = rng.standard_normal((40, 40))
+    A = R @ R.T + 40 * np.eye(40)
+    b = rng.standard_normal(40)
+    d = np.diag(A)
+    x, its, ok = conjugate_gradients(lambda v: A @ v, b, np.zeros(40), lambda r: r / d, 1e-12, 200)
+    assert ok and 0 < its <= 40
+    np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-9)
+    _, its1, ok1 = conjugate_gradients(lambda v: A @ v, b, np.zeros(40), lambda r: r / d, 1e-12, 1)
+    assert its1 == 1 and not ok1
+    x0 = np.linalg.solve(A, b)  # an exact start needs no iteration
+    _, its0, ok0 = conjugate_gradients(lambda v: A @ v, b, x0, lambda r: r / d, 1e-10, 200)
+    assert its0 == 0 and ok0

@@ -106,8 +106,7 @@ class WeightProblem:
         Qf = Q[free]
         split = None
         if k == 2:
-            Lu = sp.csr_matrix(-L)[free][:, free]
-            split = (sp.csr_matrix(Lu), M.diagonal()[free])
+            split = (sp.csr_matrix(-L)[free][:, free], M.diagonal()[free])
         return cls(Q=Q, b=b, bc=bc, free=free, H=sp.csr_matrix(Qf[:, free]), F=Qf[:, b] @ bc, k=k,
                    laplacian=split)
 

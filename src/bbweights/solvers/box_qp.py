@@ -87,7 +87,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError, SolverError
-from .linalg import SIMPLICIAL_MAX_ROW_NNZ, factorize, principal_rows
+from .linalg import SIMPLICIAL_MAX_ROW_NNZ, conjugate_gradients, factorize, principal_rows
 from .parallel import column_workers, map_columns
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
@@ -285,28 +285,10 @@ class BoxQP:
         except SolverError:
             return None, 0
         mf = m[idx]
-
-        def precondition(r):
-            return fL.solve(mf * fL.solve(r, refine=0), refine=0)
-
-        x = guess.copy()
-        r = rhs - A @ x
-        z = precondition(r)
-        p = z.copy()
-        rz = r @ z
-        stop = o.pcg_rtol * np.linalg.norm(rhs)
-        for k in range(1, o.pcg_max_iter + 1):
-            Ap = A @ p
-            alpha = rz / (p @ Ap)
-            x += alpha * p
-            r -= alpha * Ap
-            if np.linalg.norm(r) <= stop:
-                return x, k
-            z = precondition(r)
-            rz_new = r @ z
-            p = z + (rz_new / rz) * p
-            rz = rz_new
-        return None, o.pcg_max_iter
+        x, k, ok = conjugate_gradients(lambda v: A @ v, rhs, guess,
+                                       lambda r: fL.solve(mf * fL.solve(r, refine=0), refine=0),
+                                       o.pcg_rtol, o.pcg_max_iter)
+        return (x if ok else None), k
 
     def _active_set_column(self, f, lo, hi, x0, offset):
         """PDAS on one column: (x unclipped, iterations, converged, relative gap, factorizations, CG iterations)."""

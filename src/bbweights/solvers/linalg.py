@@ -215,6 +215,37 @@ class Factorization:
         return X
 
 
+def conjugate_gradients(apply, b: np.ndarray, x0: np.ndarray, precondition, rtol: float,
+                        max_iter: int) -> tuple[np.ndarray, int, bool]:
+    """Preconditioned conjugate gradients for an SPD operator: ``(x, iterations, converged)``.
+
+    ``apply(v)`` and ``precondition(r)`` map ``(n,)`` vectors to ``(n,)``
+    vectors (``precondition`` SPD too); the iterations start from ``x0`` and
+    stop once ``||b - A x|| <= rtol ||b||`` or after ``max_iter`` of them.
+    The preconditioner is not applied after the last update.
+    """
+    x = np.array(x0, dtype=float)
+    r = b - apply(x)
+    stop = rtol * max(float(np.linalg.norm(b)), 1e-300)
+    if np.linalg.norm(r) <= stop:
+        return x, 0, True
+    z = precondition(r)
+    p = z.copy()
+    rz = r @ z
+    for k in range(1, max_iter + 1):
+        Ap = apply(p)
+        alpha = rz / (p @ Ap)
+        x += alpha * p
+        r -= alpha * Ap
+        if np.linalg.norm(r) <= stop:
+            return x, k, True
+        z = precondition(r)
+        rz_new = r @ z
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    return x, max_iter, False
+
+
 def principal_rows(mask: np.ndarray, rank: np.ndarray | None) -> np.ndarray:
     """The indices where ``mask (n,)`` holds, sorted by ``rank`` (:meth:`Factorization.rank`) when given.
 

@@ -36,7 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .box_qp import Progress
-from .linalg import factorize, principal_rows
+from .linalg import conjugate_gradients, factorize, principal_rows
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 
@@ -81,23 +81,7 @@ def _schur_solve(blocks, F, lam0, rtol, maxiter):
 
     XF = apply_inv(F)
     rhs = -1.0 - XF.sum(axis=1)
-    lam = lam0.copy()
-    r = rhs - S(lam)
-    z = precond(r)
-    p = z.copy()
-    rz = r @ z
-    norm_rhs = max(np.linalg.norm(rhs), 1e-300)
-    it = 0
-    while np.linalg.norm(r) > rtol * norm_rhs and it < maxiter:
-        Sp = S(p)
-        alpha = rz / (p @ Sp)
-        lam += alpha * p
-        r -= alpha * Sp
-        z = precond(r)
-        rz_new = r @ z
-        p = z + (rz_new / rz) * p
-        rz = rz_new
-        it += 1
+    lam, it, _ = conjugate_gradients(S, rhs, lam0, precond, rtol, maxiter)
     X = -XF
     X[rows, cols] -= factor.solve(lam[rows])
     return lam, X, it
