@@ -71,10 +71,10 @@ More that did not pay, measured on the hand's columns 4, 1 and 0 (47 steps,
 What pays on large 3-D meshes: conjugate gradients on the free block
 ``H_FF = (L M^-1 L)_FF``, preconditioned by ``L_FF M_F^-1 L_FF`` (two solves
 with a factor of the Laplacian block, which fills about a third as much),
-converge in 23 to 33 iterations to 1e-11 at every size measured. On the hand's
-widest block (4,759 rows) that takes about 80 ms against 58 ms for factoring
-``H_FF``; on the 30-bone limb at 20,000 vertices 0.21 s against 0.76 s
-(11,672 rows). Blocks from ``pcg_min_rows`` up take that route when the
+converge in 23 to 33 iterations to 1e-11 at every size measured. On the hand
+it does not pay: three columns with every block solved that way take 3.36 s
+against 3.10 s factored (one worker); on the 30-bone limb at 20,000
+vertices a block of 11,672 rows takes 0.21 s against 0.76 s. Blocks from ``pcg_min_rows`` up take that route when the
 caller passes the splitting (``laplacian``), as ``bbw`` does.
 """
 from __future__ import annotations
@@ -135,8 +135,8 @@ class BoxQPOptions:
         non-zeros per row (3-D) are solved by conjugate gradients instead of
         a factorization (see :class:`BoxQP`). Measured on the 30-bone limb at
         20,000 vertices: 0.21 s against 0.76 s for a block of 11,672 rows,
-        0.23 against 0.36 s for 9,575 rows; on the hand (4,759 rows) about
-        80 against 58 ms.
+        0.23 against 0.36 s for 9,575 rows; on three hand columns (blocks up
+        to 4,759 rows) 3.36 s against 3.10 s with every block solved so.
     pcg_rtol : float
         Relative residual at which those conjugate gradients stop (a factor
         with one refinement step reaches about 1e-12 on these blocks).
