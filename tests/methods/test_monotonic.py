@@ -63,13 +63,19 @@ def test_no_spurious_extrema_and_energy_matches_clarabel(k):
     # The repair moves little: the weights stay within its largest move of the plain normalization.
     plain = ours.raw / ours.raw.sum(axis=1, keepdims=True)
     assert np.abs(ours.weights - plain).max() <= ours.info["repair"]["largest_move"] + 1e-15
-    # Our energy is at least as low as the generic solver's, from a point that violates no constraint.
-    # At k = 2 it also agrees from below; at k = 3 Clarabel's 1e-9 gap on the scaled objective (3000
-    # times the energy) leaves its energy up to about 1e-5 above ours, so there feasibility is the test.
+    # Our energy is at least as low as the generic solver's, from a point that violates no constraint;
+    # at k = 2 the two also agree from below (at k = 3 Clarabel's 1e-9 gap on the scaled objective leaves
+    # its energy up to about 1e-5 above ours).
+    # At k = 3 the energies themselves carry rounding noise of about 1e-5 (the triharmonic matrix's
+    # entries reach 1e14, and 1/2 w'Qw cancels them down to 1e3), so the difference is taken from its
+    # exact expansion around our weights: E(ref) - E(ours) = g'd + 1/2 d'Qd, g = Q w_ours, d = w_ref - w_ours.
     assert ours.solver.max_violation <= 1e-12
-    assert np.all(ours.energy <= ref.energy * (1 + 1e-6) + 1e-12)
+    d = ref.raw - ours.raw
+    excess = np.einsum("ij,ij->j", P.Q @ ours.raw, d) + 0.5 * np.einsum("ij,ij->j", d, P.Q @ d)
+    assert np.all(excess >= -1e-6 * ours.energy)
     if k == 2:
-        assert np.all(ours.energy >= ref.energy * (1 - 1e-6) - 1e-12)
+        assert np.all(excess <= 1e-6 * ours.energy)
+        np.testing.assert_allclose(ours.energy, ref.energy, rtol=1e-6)
     # The monotonic energy is an upper bound of bbw's (bbw has fewer constraints).
     bbw = bounded_biharmonic_weights(V, T, b, bc, k=k, problem=P)
     assert np.all(ours.energy >= bbw.energy * (1 - BBW_GAP))

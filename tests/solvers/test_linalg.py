@@ -8,7 +8,7 @@ import scipy.sparse.linalg as spla
 
 from bbweights.errors import SolverError
 from bbweights.fem import k_harmonic_energy
-from bbweights.solvers.linalg import BACKENDS, factorize, principal_rows
+from bbweights.solvers.linalg import BACKENDS, PrincipalBlocks, _cpu_blas_core, factorize
 
 
 def biharmonic_block():
@@ -113,8 +113,7 @@ def test_natural_order_keeps_a_given_fill_reducing_order():
         # shuffled matrix would be reordered, as above.
         ordered = factorize(sp.csr_matrix(A[perm][:, perm]), natural_order=True)
         assert np.array_equal(ordered.permutation(), np.arange(n))
-        idx = principal_rows(np.arange(n) % 2 == 0, rank)
-        sub = sp.csr_matrix(A[idx][:, idx])
+        idx, sub = PrincipalBlocks(A, rank).take(np.arange(n) % 2 == 0)
         b = rng.standard_normal(idx.size)
         ref = np.linalg.solve(sub.toarray(), b)
         x = factorize(sub, natural_order=True).solve(b)
@@ -195,3 +194,54 @@ def test_conjugate_gradients_match_a_dense_solve():
     x0 = np.linalg.solve(A, b)  # an exact start needs no iteration
     _, its0, ok0 = conjugate_gradients(lambda v: A @ v, b, x0, lambda r: r / d, 1e-10, 200)
     assert its0 == 0 and ok0
+
+
+@pytest.mark.parametrize("with_rank", [True, False])
+def test_principal_blocks_are_the_submatrices_in_the_given_order(with_rank):
+    rng = np.random.default_rng(4)
+    A = biharmonic_block()
+    n = A.shape[0]
+    rank = rng.permutation(n) if with_rank else None
+    blocks = PrincipalBlocks(A, rank)
+    for _ in range(3):
+        mask = rng.random(n) < 0.4
+        idx, sub = blocks.take(mask)
+        assert np.array_equal(np.sort(idx), np.flatnonzero(mask))
+        if with_rank:
+            assert np.all(np.diff(rank[idx]) > 0)
+        else:
+            assert np.all(np.diff(idx) > 0)
+        np.testing.assert_array_equal(sub.toarray(), A.toarray()[np.ix_(idx, idx)])
+        assert sub.has_sorted_indices
+        sub_unsorted = sp.csr_matrix(A[idx][:, idx])
+        b = rng.standard_normal(idx.size)  # the sorted path (CHOLMOD's upper triangle) solves alike
+        np.testing.assert_allclose(factorize(sub, natural_order=with_rank).solve(b),
+                                   np.linalg.solve(sub_unsorted.toarray(), b), rtol=1e-8,
+                                   atol=1e-10 * np.abs(np.linalg.solve(sub.toarray(), b)).max())
+
+
+def _blas_core_in_fresh_process(env):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = ("import json, os; from bbweights.solvers.linalg import blas_core; "
+            "print(json.dumps([blas_core(), os.environ.get('OPENBLAS_CORETYPE')]))")
+    full = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"} | env
+    out = subprocess.run([sys.executable, "-c", code], env=full, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
+
+
+def test_cholmod_blas_runs_the_kernels_of_this_cpu():
+    # cvxopt's OpenBLAS 0.3.15 falls back to its SSE3 kernels on CPUs newer than it; the backend tells
+    # it which family to run, only for its own import, and leaves a user's choice alone.
+    expected = _cpu_blas_core()
+    if expected is None:
+        pytest.skip("no AVX2 or AVX-512 CPU flags in /proc/cpuinfo")
+    core, left = _blas_core_in_fresh_process({})
+    if core is None:
+        pytest.skip("cvxopt's OpenBLAS does not report its kernels")
+    assert core == expected
+    assert left is None  # the variable is removed again after the import
+    assert _blas_core_in_fresh_process({"OPENBLAS_CORETYPE": "Haswell"}) == ["Haswell", "Haswell"]

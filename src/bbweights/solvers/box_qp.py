@@ -87,7 +87,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError, SolverError
-from .linalg import SIMPLICIAL_MAX_ROW_NNZ, conjugate_gradients, factorize, principal_rows
+from .linalg import SIMPLICIAL_MAX_ROW_NNZ, PrincipalBlocks, conjugate_gradients, factorize
 from .parallel import column_workers, map_columns
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
@@ -201,7 +201,7 @@ class BoxQP:
         if np.any(self.diagonal <= 0):
             raise ValueError("H must have a positive diagonal (it must be positive definite)")
         self._factor = None
-        self._rank = None
+        self._blocks = None  # PrincipalBlocks in the full factor's order
         self._absH = abs(self.H)
         self._laplacian = None
         if laplacian is not None:
@@ -214,10 +214,11 @@ class BoxQP:
             self._laplacian = (L, m)
 
     def _full_factor(self):
-        """The factorization of ``H`` (made once), and with it the fill-reducing rank of each row."""
+        """The factorization of ``H`` (made once), and with it the free blocks' order (``_blocks``)."""
         if self._factor is None:
             self._factor = factorize(self.H, backend=self.options.linear_solver)
-            self._rank = self._factor.rank()  # free blocks are factored in this order, not ordered anew
+            # Free blocks are factored in this order, not ordered anew.
+            self._blocks = PrincipalBlocks(self.H, self._factor.rank())
         return self._factor
 
     def unconstrained(self, F: np.ndarray) -> np.ndarray:
@@ -243,7 +244,9 @@ class BoxQP:
         mu = np.where((x >= hi) & (g <= 0), -g, 0.0)
         delta = g - lam + mu
         xHx = x @ (g - f)
-        dual = (-0.5 * xHx + x @ delta - 0.5 * delta @ self._full_factor().solve(delta)
+        # No refinement: a supernodal solve leaves a relative residual of about 1e-14 here, and skipping
+        # the second solve and product changes no step on the shared cases.
+        dual = (-0.5 * xHx + x @ delta - 0.5 * delta @ self._full_factor().solve(delta, refine=0)
                 + lam[np.isfinite(lo)] @ lo[np.isfinite(lo)] - mu[np.isfinite(hi)] @ hi[np.isfinite(hi)])
         xc = np.clip(x, lo, hi)
         moved = xc != x
@@ -268,9 +271,10 @@ class BoxQP:
             x, cg = self._pcg(idx, A, rhs, guess)
             if x is not None:
                 return x, 1, cg
-        # Supernodal even for sparse 2-D blocks: each is factored once and solved twice.
-        x = factorize(A, backend=o.linear_solver, natural_order=self._rank is not None,
-                      mode="supernodal").solve(rhs)
+        # Supernodal even for sparse 2-D blocks: each is factored once and solved once. Refinement
+        # changes no step on the shared cases (the certified gap sees any error that matters).
+        x = factorize(A, backend=o.linear_solver, natural_order=self._blocks.rank is not None,
+                      mode="supernodal", refine=0).solve(rhs)
         return x, 1 + (cg > 0), cg
 
     def _pcg(self, idx, A, rhs, guess):
@@ -293,7 +297,7 @@ class BoxQP:
     def _active_set_column(self, f, lo, hi, x0, offset):
         """PDAS on one column: (x unclipped, iterations, converged, relative gap, factorizations, CG iterations)."""
         H, d, o = self.H, self.diagonal, self.options
-        self._full_factor()  # sets the rank that orders the free blocks
+        self._full_factor()  # sets the order of the free blocks
         width = hi - lo
         tol = o.tol_x * max(1.0, float(np.max(width[np.isfinite(width)], initial=0.0)))
         at_lo, at_hi = x0 <= lo, x0 >= hi
@@ -304,10 +308,9 @@ class BoxQP:
             free = ~(at_lo | at_hi)
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
             if free.any():
-                idx = principal_rows(free, self._rank)
-                Hf = H[idx]
-                rhs = -(f[idx] + Hf @ x)  # x is zero on the free entries here
-                x[idx], k_fac, k_cg = self._solve_block(idx, Hf[:, idx], rhs, x_prev[idx])
+                idx, A = self._blocks.take(free)
+                rhs = -(f[idx] + (H @ x)[idx])  # x is zero on the free entries here
+                x[idx], k_fac, k_cg = self._solve_block(idx, A, rhs, x_prev[idx])
                 nfac += k_fac
                 cg += k_cg
             x_prev = x

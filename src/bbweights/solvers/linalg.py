@@ -15,6 +15,9 @@ matrix's fill-reducing order (``natural_order``, :meth:`Factorization.rank`).
 """
 from __future__ import annotations
 
+import os
+import sys
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -35,6 +38,67 @@ SIMPLICIAL_MAX_ROW_NNZ = 30
 # against 2.12 s for the biharmonic matrix, 0.64 against 0.31 s for the Laplacian (7 per row).
 NESTED_DISSECTION_MIN_ROWS = 25_000
 NESTED_DISSECTION_MIN_ROW_NNZ = 10
+
+
+# OpenBLAS kernel families by the CPU flags they need, best first (OpenBLAS's OPENBLAS_CORETYPE names).
+_BLAS_CORES = (("SkylakeX", {"avx512f", "avx512cd", "avx512bw", "avx512dq", "avx512vl"}),
+               ("Haswell", {"avx2", "fma"}))
+
+
+def _cpu_blas_core() -> str | None:
+    """The OpenBLAS kernel family this CPU runs (from /proc/cpuinfo's flags), or None where unknown."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            line = next((ln for ln in fh if ln.startswith("flags")), "")
+    except OSError:
+        return None
+    flags = set(line.partition(":")[2].split())
+    return next((core for core, need in _BLAS_CORES if need <= flags), None)
+
+
+def _cvxopt():
+    """cvxopt's ``(cholmod, matrix, spmatrix)``, its OpenBLAS told which kernels this CPU runs.
+
+    cvxopt's wheel bundles OpenBLAS 0.3.15, whose CPU detection predates
+    recent Intel processors: on this project's Xeon (Sapphire Rapids, AVX-512)
+    it falls back to its Prescott (SSE3) kernels, and CHOLMOD's supernodal
+    factorizations run on them. OpenBLAS reads ``OPENBLAS_CORETYPE`` once,
+    when it loads, so it is set (unless the user set it) for the import and
+    removed again. Measured with one thread: the bunny's 12 bbw columns in
+    19.4 s instead of 27.1 s, the hand's 20 in 6.6 s instead of 7.7 s.
+    """
+    if "cvxopt" not in sys.modules and "OPENBLAS_CORETYPE" not in os.environ:
+        core = _cpu_blas_core()
+        if core is not None:
+            os.environ["OPENBLAS_CORETYPE"] = core
+            try:
+                import cvxopt  # noqa: F401  (loads its OpenBLAS)
+            except ImportError:
+                pass
+            finally:
+                del os.environ["OPENBLAS_CORETYPE"]
+    try:
+        from cvxopt import cholmod, matrix, spmatrix
+    except ImportError as exc:  # a dependency, so only a broken install gets here
+        raise SolverError(f"the 'cholmod' backend needs cvxopt ({exc}): pip install cvxopt") from exc
+    return cholmod, matrix, spmatrix
+
+
+def blas_core() -> str | None:
+    """The kernel family (OpenBLAS's core name) that the CHOLMOD backend's BLAS runs, or None if unknown."""
+    import ctypes
+
+    _cvxopt()
+    try:
+        with open("/proc/self/maps") as fh:
+            path = next((ln.split()[-1] for ln in fh if "cvxopt" in ln and "libopenblas" in ln), None)
+        if path is None:
+            return None
+        name = ctypes.CDLL(path).openblas_get_corename
+    except (OSError, AttributeError):
+        return None
+    name.restype = ctypes.c_char_p
+    return name().decode()
 
 
 def nested_dissection(A: sp.spmatrix) -> np.ndarray:
@@ -58,23 +122,23 @@ def _cholmod_factor(A: sp.csr_matrix, order: np.ndarray | None, simplicial: bool
     ``order`` is the fill-reducing order to use, None to let CHOLMOD choose.
     Raises SolverError where ``A`` is not positive definite.
     """
-    try:
-        from cvxopt import cholmod, matrix, spmatrix
-    except ImportError as exc:  # a dependency, so only a broken install gets here
-        raise SolverError(f"the 'cholmod' backend needs cvxopt ({exc}): pip install cvxopt") from exc
-
+    cholmod, matrix, spmatrix = _cvxopt()
     n = A.shape[0]
-    # CHOLMOD reads the lower triangle: the entries of each CSR row up to and on the diagonal.
+    # The entries of each CSR row up to and on the diagonal are the lower triangle, and, read as
+    # columns, the upper one. With sorted rows they are the upper triangle in CCS order, which cvxopt
+    # converts a third faster (4.4 against 6.4 ms for a hand free block of 78,000 entries).
     rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(A.indptr))
     low = A.indices <= rows
-    S = spmatrix(matrix(A.data[low].astype(np.float64)), matrix(rows[low]),
-                 matrix(A.indices[low].astype(np.int64)), size=(n, n))
+    V, R, C = matrix(A.data[low].astype(np.float64)), matrix(rows[low]), matrix(A.indices[low].astype(np.int64))
+    uplo = "U" if A.has_sorted_indices else "L"
+    S = spmatrix(V, C, R, size=(n, n)) if uplo == "U" else spmatrix(V, R, C, size=(n, n))
     saved = dict(cholmod.options)  # cvxopt's options are global: leave them as found
     # nmethods=1 takes the given order as it is; by default CHOLMOD also tries AMD, which on the hand's
     # free blocks triples the analysis time to save 8 % of the fill.
     cholmod.options.update(supernodal=0 if simplicial else 2, nmethods=1 if order is not None else 0)
     try:
-        F = cholmod.symbolic(S) if order is None else cholmod.symbolic(S, p=matrix(order.astype(np.int64)))
+        F = (cholmod.symbolic(S, uplo=uplo) if order is None
+             else cholmod.symbolic(S, p=matrix(order.astype(np.int64)), uplo=uplo))
         cholmod.numeric(S, F)  # supernodal LL' raises ArithmeticError on a non-positive pivot
         if simplicial:  # LDL' accepts indefinite matrices: D^-1 applied to ones must be positive
             d = matrix(np.ones(n))
@@ -170,8 +234,7 @@ class Factorization:
         """
         if self.backend != "cholmod" or not self.n:
             return None
-        from cvxopt import cholmod, matrix
-
+        cholmod, matrix, _ = _cvxopt()
         B = matrix(np.arange(self.n, dtype=np.float64))
         cholmod.solve(self._cholmod, B, sys=7)  # B := P B, so B[k] = perm[k]
         return np.rint(np.array(B)).astype(np.int64).ravel()
@@ -191,8 +254,7 @@ class Factorization:
 
     def _solve(self, B: np.ndarray) -> np.ndarray:
         if self._cholmod is not None:
-            from cvxopt import cholmod, matrix
-
+            cholmod, matrix, _ = _cvxopt()
             X = matrix(np.asfortranarray(B, dtype=np.float64))  # a copy, solved in place
             cholmod.solve(self._cholmod, X)
             return np.array(X).reshape(B.shape)
@@ -246,13 +308,47 @@ def conjugate_gradients(apply, b: np.ndarray, x0: np.ndarray, precondition, rtol
     return x, max_iter, False
 
 
-def principal_rows(mask: np.ndarray, rank: np.ndarray | None) -> np.ndarray:
-    """The indices where ``mask (n,)`` holds, sorted by ``rank`` (:meth:`Factorization.rank`) when given.
+class PrincipalBlocks:
+    """Principal submatrices ``A[idx][:, idx]`` of one sparse matrix, rows in a fixed fill-reducing order.
 
-    ``A[idx][:, idx]`` for these indices can be factored with ``natural_order=True``.
+    Parameters
+    ----------
+    A : (n, n) sparse
+        The matrix (the active-set solvers' ``H``).
+    rank : (n,) int or None
+        Each row's position in the order (:meth:`Factorization.rank` of
+        ``A``'s factorization); None keeps the rows in index order.
+
+    Examples
+    --------
+    >>> A = sp.csr_matrix(np.array([[4.0, 1, 0], [1, 4, 1], [0, 1, 4]]))
+    >>> idx, sub = PrincipalBlocks(A, np.array([2, 0, 1])).take(np.array([True, True, False]))
+    >>> idx.tolist(), sub.toarray().tolist()
+    ([1, 0], [[4.0, 1.0], [1.0, 4.0]])
     """
-    idx = np.flatnonzero(mask)
-    return idx if rank is None else idx[np.argsort(rank[idx])]
+
+    def __init__(self, A: sp.spmatrix, rank: np.ndarray | None):
+        self.rank = None if rank is None else np.asarray(rank, dtype=np.int64)
+        A = sp.csr_matrix(A)
+        if self.rank is None:
+            self.perm = None
+            self._A = A
+        else:  # A in the order itself, rows sorted: every block is then sorted as taken
+            self.perm = np.argsort(self.rank)
+            self._A = sp.csr_matrix(A[self.perm][:, self.perm])
+        self._A.sort_indices()
+
+    def take(self, mask: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
+        """``(idx, A[idx][:, idx])`` for the rows where ``mask (n,)`` holds, ``idx`` sorted by ``rank``.
+
+        The block has sorted rows (CHOLMOD reads them a third faster) and,
+        with a rank, can be factored with ``natural_order=True``.
+        """
+        if self.perm is None:
+            idx = np.flatnonzero(mask)
+            return idx, self._A[idx][:, idx]
+        pos = np.sort(self.rank[np.asarray(mask, dtype=bool)])
+        return self.perm[pos], self._A[pos][:, pos]  # increasing positions keep the rows sorted
 
 
 def factorize(A: sp.spmatrix, backend: str = "cholmod", refine: int = 1,

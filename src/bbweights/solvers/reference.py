@@ -119,9 +119,18 @@ def solve_qp(P: sp.spmatrix, q: np.ndarray, lo=None, hi=None, A_eq=None, b_eq=No
         settings.max_threads = 1
         solver = clarabel.DefaultSolver(sp.triu(P / scale, format="csc"), q / scale, A, bvec, cones, settings)
         sol = solver.solve()
-        x = np.asarray(sol.x, dtype=float)
         name = str(sol.status)
-        status = (QPStatus.SOLVED if name in ("Solved", "SolverStatus.Solved") else
+        if "Almost" in name:
+            # Near 1e-9 Clarabel can stall just short of the tolerance, depending on the last bits of its
+            # arithmetic (on a triharmonic test problem, in some processes and not others); ten times
+            # the tolerance then converges (21 iterations) to a lower objective than the stalled one.
+            settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 10 * tol
+            retry = clarabel.DefaultSolver(sp.triu(P / scale, format="csc"), q / scale, A, bvec, cones,
+                                           settings).solve()
+            if "Almost" not in str(retry.status):
+                sol, name = retry, f"{retry.status} at tolerance {10 * tol:.0e}"
+        x = np.asarray(sol.x, dtype=float)
+        status = (QPStatus.SOLVED if name.split(" at ")[0] in ("Solved", "SolverStatus.Solved") else
                   QPStatus.INFEASIBLE if "Infeasible" in name else
                   QPStatus.MAX_ITERATIONS if "MaxIter" in name or "Almost" in name else QPStatus.NUMERICAL_ERROR)
         iters = int(sol.iterations)

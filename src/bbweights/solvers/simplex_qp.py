@@ -36,26 +36,26 @@ import numpy as np
 import scipy.sparse as sp
 
 from .box_qp import Progress
-from .linalg import conjugate_gradients, factorize, principal_rows
+from .linalg import PrincipalBlocks, conjugate_gradients, factorize
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 
-def _free_blocks(H: sp.csr_matrix, free: np.ndarray, rank: np.ndarray | None, backend: str):
+def _free_blocks(blocks: PrincipalBlocks, free: np.ndarray, backend: str):
     """One factorization of ``blockdiag(H_jj)`` over every column's free entries.
 
     Returns ``(factor, rows, cols)``: entry ``k`` of a stacked vector is entry
     ``(rows[k], cols[k])`` of an ``(n, m)`` array. Stacking the columns makes
     each product with ``S`` one solve for all of them instead of ``m``.
-    Within a block the rows follow ``rank`` (the fill-reducing order of ``H``)
+    Within a block the rows follow ``blocks.rank`` (the fill-reducing order of ``H``)
     when it is known, so the factorization needs no ordering of its own.
     """
-    rows, cols, blocks = [], [], []
+    rows, cols, subs = [], [], []
     for j in range(free.shape[1]):
-        idx = principal_rows(free[:, j], rank)
+        idx, sub = blocks.take(free[:, j])
         rows.append(idx)
         cols.append(np.full(idx.size, j))
-        blocks.append(H[idx][:, idx])
-    factor = factorize(sp.block_diag(blocks, format="csr"), backend=backend, natural_order=rank is not None)
+        subs.append(sub)
+    factor = factorize(sp.block_diag(subs, format="csr"), backend=backend, natural_order=blocks.rank is not None)
     return factor, np.concatenate(rows), np.concatenate(cols)
 
 
@@ -157,7 +157,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     n, m = F.shape
     d = H.diagonal()
     H_factor = factorize(H, backend=linear_solver)  # for the starting point and the duality gap
-    rank = H_factor.rank()
+    principal = PrincipalBlocks(H, H_factor.rank())
     if x0 is None:
         X0 = H_factor.solve(-F)
         X0 = np.clip(X0, 0, None)
@@ -175,7 +175,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     gap = np.inf
     for it in range(1, max_iter + 1):
         free = ~fixed
-        blocks = _free_blocks(H, free, rank, linear_solver)
+        blocks = _free_blocks(principal, free, linear_solver)
         nfac += int(free.any(axis=0).sum())
         # Inexact Newton: far from the optimum the inner solve need not be tight (the gap is
         # certified on whatever iterate it returns); tighten it as the gap closes.
