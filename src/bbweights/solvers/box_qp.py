@@ -87,7 +87,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError, SolverError
-from .linalg import SIMPLICIAL_MAX_ROW_NNZ, PrincipalBlocks, conjugate_gradients, factorize
+from .linalg import SIMPLICIAL_MAX_ROW_NNZ, PrincipalBlocks, conjugate_gradients, factorize, nested_dissection
 from .parallel import column_workers, map_columns
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
@@ -212,6 +212,7 @@ class BoxQP:
             if not np.all(m > 0):
                 raise InputError("laplacian masses must be positive")
             self._laplacian = (L, m)
+        self._laplacian_blocks = None  # PrincipalBlocks of L in its nested-dissection order
 
     def _full_factor(self):
         """The factorization of ``H`` (made once), and with it the free blocks' order (``_blocks``)."""
@@ -277,21 +278,46 @@ class BoxQP:
                       mode="supernodal", refine=0).solve(rhs)
         return x, 1 + (cg > 0), cg
 
+    def _laplacian_order(self) -> PrincipalBlocks:
+        """``L``'s blocks in one nested-dissection order of the whole ``L`` (made once).
+
+        Taken in it, ``L_FF`` needs no ordering of its own: on the 30-bone limb
+        at 52,458 vertices, blocks of 7,740 to 25,563 rows factor 1.2 to 3
+        times faster than in their own AMD or METIS order, and solve as fast.
+        (The biharmonic matrix's order would fill them by 60 % more.)
+        """
+        if self._laplacian_blocks is None:
+            L = self._laplacian[0]
+            rank = np.empty(self.n, dtype=np.int64)
+            rank[nested_dissection(L)] = np.arange(self.n)
+            self._laplacian_blocks = PrincipalBlocks(L, rank)
+        return self._laplacian_blocks
+
     def _pcg(self, idx, A, rhs, guess):
         """Conjugate gradients on ``A x = rhs`` preconditioned by ``(L_FF M_F^-1 L_FF)^-1``: (x or None, iterations).
 
         None when ``L_FF`` does not factor or the iterations run out.
         """
         o = self.options
-        L, m = self._laplacian
-        try:  # its own fill-reducing order: the biharmonic one fills it by 60 % more
-            fL = factorize(L[idx][:, idx], backend=o.linear_solver, mode="supernodal")
+        m = self._laplacian[1]
+        mask = np.zeros(self.n, dtype=bool)
+        mask[idx] = True
+        idx_l, L_FF = self._laplacian_order().take(mask)
+        where = np.empty(self.n, dtype=np.int64)
+        where[idx] = np.arange(len(idx))
+        p = where[idx_l]  # L_FF's rows among A's
+        try:
+            fL = factorize(L_FF, backend=o.linear_solver, natural_order=True, mode="supernodal")
         except SolverError:
             return None, 0
-        mf = m[idx]
-        x, k, ok = conjugate_gradients(lambda v: A @ v, rhs, guess,
-                                       lambda r: fL.solve(mf * fL.solve(r, refine=0), refine=0),
-                                       o.pcg_rtol, o.pcg_max_iter)
+        mf = m[idx_l]
+
+        def precondition(r):
+            z = np.empty_like(r)
+            z[p] = fL.solve(mf * fL.solve(r[p], refine=0), refine=0)
+            return z
+
+        x, k, ok = conjugate_gradients(lambda v: A @ v, rhs, guess, precondition, o.pcg_rtol, o.pcg_max_iter)
         return (x if ok else None), k
 
     def _active_set_column(self, f, lo, hi, x0, offset):
@@ -362,8 +388,11 @@ class BoxQP:
         """Yield ``(j, column result)`` for every column, in worker processes when that pays."""
         m = F.shape[1]
         workers = column_workers(self.options.workers, m, self.H.nnz * m)
-        if workers > 1:  # the duality gap's factor, computed once for all workers
+        if workers > 1:  # the duality gap's factor (and the Laplacian's order), computed once for all workers
             self._full_factor()
+            if (self._laplacian is not None and self.n >= self.options.pcg_min_rows
+                    and self.H.nnz > SIMPLICIAL_MAX_ROW_NNZ * self.n):  # blocks may take conjugate gradients
+                self._laplacian_order()
         # Widest starting support first: those columns have the largest free blocks and take longest.
         order = np.argsort(-(X0 > 1e-6).sum(axis=0), kind="stable")
         yield from map_columns(lambda j: self._column(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j]),
