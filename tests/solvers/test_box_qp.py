@@ -228,3 +228,27 @@ def test_laplacian_splitting_of_the_wrong_shape_is_refused():
         BoxQP(P.H, laplacian=(L[:-1, :-1], m[:-1]))
     with pytest.raises(InputError, match="positive"):
         BoxQP(P.H, laplacian=(L, -m))
+
+
+def test_the_gap_bound_spares_solves_without_changing_a_step(monkeypatch):
+    # A lower bound of the duality gap (Cauchy-Schwarz on the last solve's answer) skips the gap's solve
+    # with H at steps that cannot stop; the steps, the answer and the certified gaps stay the same.
+    P = cube_bbw_problem(8)
+    runs = {}
+    for bound in (True, False):
+        q = BoxQP(P.H, BoxQPOptions(workers=1, gap_bound=bound, gap_tol=1e-9))
+        solves = []
+        real = q._solve_full
+        monkeypatch.setattr(q, "_solve_full", lambda b, real=real: solves.append(1) or real(b))
+        runs[bound] = (q.solve(P.F, offset=P.fixed_energy), len(solves))
+    (with_bound, n_with), (plain, n_plain) = runs[True], runs[False]
+    assert with_bound.success and plain.success
+    np.testing.assert_array_equal(with_bound.iterations, plain.iterations)
+    np.testing.assert_array_equal(with_bound.x, plain.x)
+    np.testing.assert_array_equal(with_bound.duality_gap, plain.duality_gap)
+    assert n_plain == plain.iterations.sum() and n_with < n_plain
+    # The reported gaps certify the returned (clipped) answers, recomputed independently.
+    q = BoxQP(P.H)
+    for j in range(P.F.shape[1]):
+        _, primal, gap = q.duality_gap(P.F[:, j], np.zeros(P.H.shape[0]), np.ones(P.H.shape[0]), with_bound.x[:, j])
+        assert gap <= 1e-9 * (primal + P.fixed_energy[j]) * (1 + 1e-6)

@@ -143,6 +143,11 @@ class BoxQPOptions:
     pcg_max_iter : int
         Conjugate-gradient iterations before the block is factored after all
         (they take 23 to 33 on the shared cases and the limb).
+    gap_bound : bool
+        Spare the duality gap's solve with ``H`` at steps where a lower bound
+        of the gap (from the previous solve) already exceeds ``gap_tol``; the
+        steps are the same either way. It solves 59 times instead of 219 on
+        the hand, 32 instead of 241 on the bunny.
     """
 
     max_iter: int = 300
@@ -155,6 +160,7 @@ class BoxQPOptions:
     pcg_min_rows: int = 8000
     pcg_rtol: float = 1e-11
     pcg_max_iter: int = 200
+    gap_bound: bool = True
 
 
 def _as_columns(a, shape) -> np.ndarray:
@@ -239,16 +245,17 @@ class BoxQP:
 
         so ``p(clip(x)) - d`` bounds ``p(clip(x)) - p*`` from above.
         """
+        xc, primal, partial, delta = self._gap_terms(f, lo, hi, x, g)
+        return xc, primal, max(partial + 0.5 * delta @ self._solve_full(delta), 0.0)
+
+    def _gap_terms(self, f, lo, hi, x, g=None):
+        """``(clip(x), primal, partial, delta)``: the duality gap is ``partial + 1/2 delta' H^-1 delta``."""
         if g is None:
             g = self.H @ x + f
         lam = np.where((x <= lo) & (g >= 0), g, 0.0)
         mu = np.where((x >= hi) & (g <= 0), -g, 0.0)
         delta = g - lam + mu
         xHx = x @ (g - f)
-        # No refinement: a supernodal solve leaves a relative residual of about 1e-14 here, and skipping
-        # the second solve and product changes no step on the shared cases.
-        dual = (-0.5 * xHx + x @ delta - 0.5 * delta @ self._full_factor().solve(delta, refine=0)
-                + lam[np.isfinite(lo)] @ lo[np.isfinite(lo)] - mu[np.isfinite(hi)] @ hi[np.isfinite(hi)])
         xc = np.clip(x, lo, hi)
         moved = xc != x
         if moved.any():
@@ -256,7 +263,14 @@ class BoxQP:
             primal = 0.5 * (xHx + 2 * dx @ (g - f) + dx @ (self.H @ dx)) + f @ xc
         else:
             primal = 0.5 * xHx + f @ xc
-        return xc, primal, max(primal - dual, 0.0)
+        dual_rest = (-0.5 * xHx + x @ delta + lam[np.isfinite(lo)] @ lo[np.isfinite(lo)]
+                     - mu[np.isfinite(hi)] @ hi[np.isfinite(hi)])
+        return xc, primal, primal - dual_rest, delta
+
+    def _solve_full(self, b):
+        # No refinement: a supernodal solve leaves a relative residual of about 1e-14 here, and skipping
+        # the second solve and product changes no step on the shared cases.
+        return self._full_factor().solve(b, refine=0)
 
     def _solve_block(self, idx, A, rhs, guess):
         """``A x = rhs`` on the free block ``A = H[idx][:, idx]``: (x, factorizations, CG iterations).
@@ -330,6 +344,13 @@ class BoxQP:
         seen = set()
         x, gap = x0, np.inf
         x_prev, nfac, cg = np.clip(x0, lo, hi), 0, 0  # x_prev: the conjugate gradients' warm start
+        probe = None  # (s, s'Hs) from the last gap solved: (delta's)^2 / s'Hs <= delta'H^-1 delta
+
+        def certified(partial, delta, scale):
+            nonlocal probe
+            s = self._solve_full(delta)
+            probe = (s, float(delta @ s))
+            return max(partial + 0.5 * probe[1], 0.0) / scale
         for it in range(1, o.max_iter + 1):
             free = ~(at_lo | at_hi)
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
@@ -342,10 +363,18 @@ class BoxQP:
             x_prev = x
             # Stop once the certified gap is small relative to the energy: the last iterations of an
             # active-set method only move entries whose values and multipliers are both near zero.
+            # The gap's solve with H is spared while a lower bound of the gap, from the last solve's
+            # answer (Cauchy-Schwarz), already exceeds the tolerance: on the 30-bone limb at 52,458
+            # vertices each solve takes 80 ms, and the bound rules out most steps' stop.
             grad = H @ x + f
-            _, primal, gap_abs = self.duality_gap(f, lo, hi, x, grad)
+            _, primal, partial, delta = self._gap_terms(f, lo, hi, x, grad)
+            scale = max(abs(primal + offset), np.finfo(float).tiny)
+            lower = partial
+            if probe is not None and probe[1] > 0:
+                lower += 0.5 * float(delta @ probe[0]) ** 2 / probe[1]
+            exact = not o.gap_bound or lower <= o.gap_tol * scale
             with np.errstate(over="ignore"):
-                gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny) if gap_abs > 0 else 0.0
+                gap = certified(partial, delta, scale) if exact else lower / scale
             if gap <= o.gap_tol:
                 return x, it, True, gap, nfac, cg
             g = grad / d
@@ -355,11 +384,12 @@ class BoxQP:
             # sizes, a proxy for the factorization work, 1.8 times larger).
             new_lo = (free & (x < lo + tol)) | (at_lo & (g > -tol))
             new_hi = (free & (x > hi - tol)) | (at_hi & (g < tol))
-            if np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi):
-                return x, it, True, gap, nfac, cg
+            done = np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi)
             key = (np.packbits(new_lo).tobytes(), np.packbits(new_hi).tobytes())
-            if key in seen:
-                return x, it, False, gap, nfac, cg
+            if done or key in seen or it == o.max_iter:
+                if not exact:  # report a certified gap, not the bound
+                    gap = certified(partial, delta, scale)
+                return x, it, done, gap, nfac, cg
             seen.add(key)
             at_lo, at_hi = new_lo, new_hi
         return x, o.max_iter, False, gap, nfac, cg
