@@ -76,6 +76,13 @@ it does not pay: three columns with every block solved that way take 3.36 s
 against 3.10 s factored (one worker); on the 30-bone limb at 20,000
 vertices a block of 11,672 rows takes 0.21 s against 0.76 s. Blocks from ``pcg_min_rows`` up take that route when the
 caller passes the splitting (``laplacian``), as ``bbw`` does.
+
+Where the certified gap is loose: late in a column it is about ten times the
+true distance to the optimum (the hand's widest column: 1.1e-5 against
+8.4e-7 at step 17 of 22), and the slack is all in the dual, the wrong-signed
+multipliers absorbed through ``H^-1``; a tighter certificate would save about
+4 of those 22 steps. Stopping at ``gap_tol = 9e-7`` instead of ``5e-7`` saves
+only 2 to 4 % of the steps on the 3-D cases.
 """
 from __future__ import annotations
 
@@ -137,6 +144,11 @@ class BoxQPOptions:
         20,000 vertices: 0.21 s against 0.76 s for a block of 11,672 rows,
         0.23 against 0.36 s for 9,575 rows; on three hand columns (blocks up
         to 4,759 rows) 3.36 s against 3.10 s with every block solved so.
+        With OpenBLAS on AVX-512 kernels, at 52,458 vertices from a cold
+        start: 0.11 to 0.17 s against 0.14 to 0.21 s at 6,030 to 8,863
+        rows, 0.31 to 0.79 s against 0.37 to 0.90 s at 11,567 to 26,339;
+        but from 4,000 rows the bunny's 12 columns take 20.0 to 21.6 s
+        against 16.7 to 17.5 s (one worker), so the threshold stays.
     pcg_rtol : float
         Relative residual at which those conjugate gradients stop (a factor
         with one refinement step reaches about 1e-12 on these blocks).
