@@ -99,6 +99,7 @@ def solve_qp(P: sp.spmatrix, q: np.ndarray, lo=None, hi=None, A_eq=None, b_eq=No
     n = P.shape[0]
     q = np.asarray(q, dtype=float).ravel()
     (Aeq, beq), (G, h) = _constraint_blocks(n, lo, hi, A_eq, b_eq, A_ineq, b_ineq)
+    note = ""  # how the answer was reached, where it differs from the request
     if backend == "clarabel":
         clarabel = require("clarabel", feature="the Clarabel backend")
         scale = _objective_scale(P, q)
@@ -128,9 +129,9 @@ def solve_qp(P: sp.spmatrix, q: np.ndarray, lo=None, hi=None, A_eq=None, b_eq=No
             retry = clarabel.DefaultSolver(sp.triu(P / scale, format="csc"), q / scale, A, bvec, cones,
                                            settings).solve()
             if "Almost" not in str(retry.status):
-                sol, name = retry, f"{retry.status} at tolerance {10 * tol:.0e}"
+                sol, name, note = retry, str(retry.status), f" at tolerance {10 * tol:.0e}"
         x = np.asarray(sol.x, dtype=float)
-        status = (QPStatus.SOLVED if name.split(" at ")[0] in ("Solved", "SolverStatus.Solved") else
+        status = (QPStatus.SOLVED if name in ("Solved", "SolverStatus.Solved") else
                   QPStatus.INFEASIBLE if "Infeasible" in name else
                   QPStatus.MAX_ITERATIONS if "MaxIter" in name or "Almost" in name else QPStatus.NUMERICAL_ERROR)
         iters = int(sol.iterations)
@@ -161,7 +162,7 @@ def solve_qp(P: sp.spmatrix, q: np.ndarray, lo=None, hi=None, A_eq=None, b_eq=No
     only_box = A_eq is None and A_ineq is None
     kkt = (box_kkt_residual(P, q, x[:, None], -np.inf if lo is None else lo, np.inf if hi is None else hi)
            if only_box else np.array([np.nan]))
-    return QPResult(x=x[:, None], status=status, message=f"{backend}: {name}", solver=backend,
+    return QPResult(x=x[:, None], status=status, message=f"{backend}: {name}{note}", solver=backend,
                     iterations=np.array([iters]), factorizations=iters,
                     objective=quadratic_objective(P, q[:, None], x[:, None]), max_violation=max(viol),
                     kkt_residual=kkt, seconds=time.perf_counter() - t0, fallbacks=np.zeros(1, bool))
