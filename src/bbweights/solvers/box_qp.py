@@ -82,7 +82,7 @@ true distance to the optimum (the hand's widest column: 1.1e-5 against
 8.4e-7 at step 17 of 22), and the slack is all in the dual, the wrong-signed
 multipliers absorbed through ``H^-1``; a tighter certificate would save about
 4 of those 22 steps. Stopping at ``gap_tol = 9e-7`` instead of ``5e-7`` saves
-only 2 to 4 % of the steps on the 3-D cases.
+only 1 to 4 % of the steps on the 3-D cases.
 """
 from __future__ import annotations
 
