@@ -241,8 +241,13 @@ class BoxQP:
         return self._factor
 
     def unconstrained(self, F: np.ndarray) -> np.ndarray:
-        """(n, m) minimizers of ``1/2 x'Hx + f'x`` without bounds, one factorization for all columns."""
-        return self._full_factor().solve(-np.asarray(F, dtype=float))
+        """(n, m) minimizers of ``1/2 x'Hx + f'x`` without bounds, one factorization for all columns.
+
+        Solved without refinement: as the start of :meth:`solve` they only seed
+        the active sets (at 95,146 unknowns and 30 columns that halves the 9.5
+        s of the solves, and the start moves by 1.3e-12).
+        """
+        return self._full_factor().solve(-np.asarray(F, dtype=float), refine=0)
 
     # ---------------------------------------------------------------- one column
     def duality_gap(self, f, lo, hi, x, g=None) -> tuple[np.ndarray, float, float]:
@@ -475,10 +480,7 @@ class BoxQP:
             from ..errors import InfeasibleError
 
             raise InfeasibleError("bounds: some lower bound exceeds its upper bound")
-        # The start only seeds the active sets: no refinement (at 95,146 unknowns and 30 columns that
-        # halves its 9.5 s, and the start moves by 1.3e-12).
-        X0 = (self._full_factor().solve(-F2, refine=0) if x0 is None
-              else np.asarray(x0, dtype=float).reshape(self.n, m))
+        X0 = self.unconstrained(F2) if x0 is None else np.asarray(x0, dtype=float).reshape(self.n, m)
         offsets = np.broadcast_to(np.asarray(offset, dtype=float), (m,))
         gaps = np.full(m, np.inf)
         X = np.empty_like(F2)

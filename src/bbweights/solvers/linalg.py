@@ -185,7 +185,7 @@ class Factorization:
     mode : {"simplicial", "supernodal"} or None
         CHOLMOD's kind of factorization; None chooses by density as above.
         Solvers that factor once and solve many times keep the default; the
-        box solver, which factors at every step and solves twice, asks for
+        box solver, which factors at every step and solves once, asks for
         "supernodal" (woody's 2-D free blocks: 1.7 times faster to factor).
 
     Raises
