@@ -202,7 +202,8 @@ def test_preconditioned_cg_blocks_give_the_factored_answer():
     assert P.H.nnz > 30 * P.H.shape[0]  # dense enough to take the 3-D route
     direct = BoxQP(P.H, BoxQPOptions(workers=1), laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy)
     assert direct.success and direct.cg_iterations.sum() == 0  # blocks below pcg_min_rows are factored
-    pcg = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0), laplacian=P.laplacian).solve(
+    # Every block solved to pcg_rtol (no loose early steps): the same steps as factored.
+    pcg = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0, pcg_rtol_loose=1e-11), laplacian=P.laplacian).solve(
         P.F, offset=P.fixed_energy)
     assert pcg.success
     assert pcg.cg_iterations.sum() > 0  # a column whose start is already exact needs none
@@ -252,3 +253,53 @@ def test_the_gap_bound_spares_solves_without_changing_a_step(monkeypatch):
     for j in range(P.F.shape[1]):
         _, primal, gap = q.duality_gap(P.F[:, j], np.zeros(P.H.shape[0]), np.ones(P.H.shape[0]), with_bound.x[:, j])
         assert gap <= 1e-9 * (primal + P.fixed_energy[j]) * (1 + 1e-6)
+
+
+def assert_certified(P, res, gap_tol):
+    """The reported gaps hold for the returned weights, recomputed independently, and beat Clarabel's energy."""
+    n = P.H.shape[0]
+    q = BoxQP(P.H)
+    for j in range(P.F.shape[1]):
+        _, primal, gap = q.duality_gap(P.F[:, j], np.zeros(n), np.ones(n), res.x[:, j])
+        assert gap <= gap_tol * (primal + P.fixed_energy[j]) * (1 + 1e-6)
+        ref = solve_qp(P.H, P.F[:, j], lo=0.0, hi=1.0, backend="clarabel", tol=1e-10)
+        assert res.objective[j] <= ref.objective[0] + gap_tol * abs(ref.objective[0] + P.fixed_energy[j])
+
+
+def test_loose_early_cg_solves_keep_the_answer_certified():
+    # Far from the optimum the blocks are solved to a tolerance tied to the gap (pcg_rtol_gap), from
+    # pcg_rtol_loose down to pcg_rtol: fewer CG iterations, the same certified answer.
+    P = cube_bbw_problem()
+    runs = {}
+    for loose in (1e-11, 1e-2, 0.5):
+        runs[loose] = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0, pcg_rtol_loose=loose),
+                            laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy)
+    tight = runs[1e-11]
+    for loose in (1e-2, 0.5):
+        r = runs[loose]
+        assert r.success and not r.fallbacks.any()
+        assert r.cg_iterations.sum() < tight.cg_iterations.sum()
+        # Both stop within gap_tol of the optimum, so their energies agree to about that much.
+        energy, energy_tight = r.objective + P.fixed_energy, tight.objective + P.fixed_energy
+        np.testing.assert_allclose(energy, energy_tight, rtol=2 * BoxQPOptions().gap_tol)
+        assert_certified(P, r, BoxQPOptions().gap_tol)
+
+
+def test_stalled_loose_solves_are_confirmed_exactly(monkeypatch):
+    # A loose solve that does not move (here: it returns its warm start) makes the active sets repeat;
+    # that is no cycle yet: the column goes on with solves to pcg_rtol and converges.
+    P = cube_bbw_problem()
+    o = BoxQPOptions(workers=1, pcg_min_rows=0, fallback=None)
+    q = BoxQP(P.H, o, laplacian=P.laplacian)
+    real = q._pcg
+    loose = []
+
+    def stalled(idx, A, rhs, guess, rtol=None):
+        if rtol is not None and rtol > o.pcg_rtol:
+            loose.append(rtol)
+            return guess.copy(), 0
+        return real(idx, A, rhs, guess, rtol)
+    monkeypatch.setattr(q, "_pcg", stalled)
+    r = q.solve(P.F, offset=P.fixed_energy)
+    assert loose and r.success and not r.fallbacks.any()
+    assert_certified(P, r, o.gap_tol)

@@ -194,6 +194,27 @@ def test_conjugate_gradients_match_a_dense_solve():
     x0 = np.linalg.solve(A, b)  # an exact start needs no iteration
     _, its0, ok0 = conjugate_gradients(lambda v: A @ v, b, x0, lambda r: r / d, 1e-10, 200)
     assert its0 == 0 and ok0
+    _, its0, ok0 = conjugate_gradients(lambda v: A @ v, b, x0, lambda r: r / d, 1e-10, 200, reduce=0.1)
+    assert its0 == 0 and ok0  # ... even when asked to improve on it (double precision's floor)
+
+
+def test_conjugate_gradients_improve_on_a_warm_start_that_already_meets_a_loose_tolerance():
+    from bbweights.solvers.linalg import conjugate_gradients
+
+    rng = np.random.default_rng(6)
+    R = rng.standard_normal((60, 60))
+    A = R @ R.T + 5 * np.eye(60)
+    b = rng.standard_normal(60)
+    d = np.diag(A)
+    exact = np.linalg.solve(A, b)
+    x0 = exact + 1e-5 * rng.standard_normal(60)
+    r0 = np.linalg.norm(b - A @ x0)
+    assert r0 < 1e-2 * np.linalg.norm(b)  # the start meets rtol = 1e-2 already
+    _, its, ok = conjugate_gradients(lambda v: A @ v, b, x0, lambda r: r / d, 1e-2, 200)
+    assert its == 0 and ok
+    x, its, ok = conjugate_gradients(lambda v: A @ v, b, x0, lambda r: r / d, 1e-2, 200, reduce=0.1)
+    assert ok and its > 0
+    assert np.linalg.norm(b - A @ x) <= 0.1 * r0
 
 
 @pytest.mark.parametrize("with_rank", [True, False])

@@ -71,11 +71,20 @@ More that did not pay, measured on the hand's columns 4, 1 and 0 (47 steps,
 What pays on large 3-D meshes: conjugate gradients on the free block
 ``H_FF = (L M^-1 L)_FF``, preconditioned by ``L_FF M_F^-1 L_FF`` (two solves
 with a factor of the Laplacian block, which fills about a third as much),
-converge in 23 to 33 iterations to 1e-11 at every size measured. On the hand
-it does not pay: three columns with every block solved that way take 3.36 s
-against 3.10 s factored (one worker); on the 30-bone limb at 20,000
-vertices a block of 11,672 rows takes 0.21 s against 0.76 s. Blocks from ``pcg_min_rows`` up take that route when the
-caller passes the splitting (``laplacian``), as ``bbw`` does.
+converge in 23 to 33 iterations to 1e-11 at every size measured. Solved that
+tightly they paid only from 8,000 rows (on the 30-bone limb at 20,000
+vertices a block of 11,672 rows took 0.21 s against 0.76 s; on three hand
+columns 3.36 s against 3.10 s factored). But a step far from the optimum only
+needs the next guess of the active sets, so each block is solved to a
+tolerance tied to the column's last duality gap (``pcg_rtol_gap``, between
+``pcg_rtol_loose`` and ``pcg_rtol``), and a fixed point or a repeat of the
+sets reached through such a loose solve is confirmed by solves to
+``pcg_rtol`` before the column stops or falls back. On the limb at 52,458
+vertices (two workers) that took 80 s instead of 119 s: 2,926 CG iterations
+instead of 8,754, for 430 steps instead of 428. With it the blocks pay from
+4,000 rows (``pcg_min_rows``): the bunny's 12 columns in 11.5 to 12.2 s
+instead of 17.4 s (one worker). Blocks take that route when the caller passes
+the splitting (``laplacian``), as ``bbw`` does.
 
 Where the certified gap is loose: late in a column it is about ten times the
 true distance to the optimum (the hand's widest column: 1.1e-5 against
@@ -146,12 +155,31 @@ class BoxQPOptions:
         to 4,759 rows) 3.36 s against 3.10 s with every block solved so.
         With OpenBLAS on AVX-512 kernels, at 52,458 vertices from a cold
         start: 0.11 to 0.17 s against 0.14 to 0.21 s at 6,030 to 8,863
-        rows, 0.31 to 0.79 s against 0.37 to 0.90 s at 11,567 to 26,339;
-        but from 4,000 rows the bunny's 12 columns take 20.0 to 21.6 s
-        against 16.7 to 17.5 s (one worker), so the threshold stays.
+        rows, 0.31 to 0.79 s against 0.37 to 0.90 s at 11,567 to 26,339.
+        Solved to ``pcg_rtol`` at every step, the bunny's 12 columns took
+        20.0 to 21.6 s from 4,000 rows against 16.7 to 17.5 s from 8,000;
+        with the loose early solves (``pcg_rtol_loose``), measured in the
+        same run with one worker (two runs each): bunny 11.5 to 12.2 s from
+        4,000 rows, 10.8 to 11.2 s from 3,000, 17.4 s from 8,000; the hand
+        5.2 s from 4,000, 5.3 s from 3,000, 5.2 to 5.5 s from 8,000;
+        bbbunny 7.5 to 8.0 s from 4,000 as from 5,000 (no block that
+        large), but 8.4 to 8.5 s from 3,000.
     pcg_rtol : float
-        Relative residual at which those conjugate gradients stop (a factor
-        with one refinement step reaches about 1e-12 on these blocks).
+        Relative residual at which those conjugate gradients stop near the
+        optimum (a factor with one refinement step reaches about 1e-12 on
+        these blocks).
+    pcg_rtol_loose : float
+        The loosest relative residual they stop at, far from the optimum:
+        each block is solved to ``pcg_rtol_gap`` times the column's last
+        relative duality gap, clipped to ``[pcg_rtol, pcg_rtol_loose]``, and
+        to a tenth of the warm start's residual at least (a loose tolerance
+        that the last step's answer already meets would stall the column).
+        Set it to ``pcg_rtol`` to solve every block tightly. On the 30-bone
+        limb at 52,458 vertices (two workers): 1e-11 (tight) 119 s, 1e-3
+        with ``pcg_rtol_gap`` 1e-2 91 s, 1e-2 with 0.1 80 s, 0.1 or 1e-2 with
+        1.0 89 to 91 s (the steps 426 to 430 in every case).
+    pcg_rtol_gap : float
+        See ``pcg_rtol_loose``.
     pcg_max_iter : int
         Conjugate-gradient iterations before the block is factored after all
         (they take 23 to 33 on the shared cases and the limb).
@@ -169,8 +197,10 @@ class BoxQPOptions:
     fallback: str | None = "clarabel"
     linear_solver: str = "cholmod"
     workers: int | None = None
-    pcg_min_rows: int = 8000
+    pcg_min_rows: int = 4000
     pcg_rtol: float = 1e-11
+    pcg_rtol_loose: float = 1e-2
+    pcg_rtol_gap: float = 0.1
     pcg_max_iter: int = 200
     gap_bound: bool = True
 
@@ -289,25 +319,26 @@ class BoxQP:
         # the second solve and product changes no step on the shared cases.
         return self._full_factor().solve(b, refine=0)
 
-    def _solve_block(self, idx, A, rhs, guess):
-        """``A x = rhs`` on the free block ``A = H[idx][:, idx]``: (x, factorizations, CG iterations).
+    def _solve_block(self, idx, A, rhs, guess, rtol):
+        """``A x = rhs`` on the free block ``A = H[idx][:, idx]``: (x, factorizations, CG iterations, loose).
 
         Large 3-D blocks with a Laplacian splitting go to :meth:`_pcg` (see
-        ``pcg_min_rows``); the rest, and blocks where it does not converge,
-        are factored.
+        ``pcg_min_rows``), solved to ``rtol``; ``loose`` says whether that
+        was looser than ``pcg_rtol``. The rest, and blocks where the
+        conjugate gradients do not converge, are factored (exactly).
         """
         o = self.options
         cg = 0
         if (self._laplacian is not None and len(idx) >= o.pcg_min_rows
                 and A.nnz > SIMPLICIAL_MAX_ROW_NNZ * len(idx)):
-            x, cg = self._pcg(idx, A, rhs, guess)
+            x, cg = self._pcg(idx, A, rhs, guess, rtol)
             if x is not None:
-                return x, 1, cg
+                return x, 1, cg, rtol > o.pcg_rtol
         # Supernodal even for sparse 2-D blocks: each is factored once and solved once. Refinement
         # changes no step on the shared cases (the certified gap sees any error that matters).
         x = factorize(A, backend=o.linear_solver, natural_order=self._blocks.rank is not None,
                       mode="supernodal", refine=0).solve(rhs)
-        return x, 1 + (cg > 0), cg
+        return x, 1 + (cg > 0), cg, False
 
     def _laplacian_order(self) -> PrincipalBlocks:
         """``L``'s blocks in one nested-dissection order of the whole ``L`` (made once).
@@ -324,8 +355,8 @@ class BoxQP:
             self._laplacian_blocks = PrincipalBlocks(L, rank)
         return self._laplacian_blocks
 
-    def _pcg(self, idx, A, rhs, guess):
-        """Conjugate gradients on ``A x = rhs`` preconditioned by ``(L_FF M_F^-1 L_FF)^-1``: (x or None, iterations).
+    def _pcg(self, idx, A, rhs, guess, rtol):
+        """Conjugate gradients to ``rtol`` on ``A x = rhs``, preconditioned by ``(L_FF M_F^-1 L_FF)^-1``: (x or None, iterations).
 
         None when ``L_FF`` does not factor or the iterations run out.
         """
@@ -348,7 +379,8 @@ class BoxQP:
             z[p] = fL.solve(mf * fL.solve(r[p], refine=0), refine=0)
             return z
 
-        x, k, ok = conjugate_gradients(lambda v: A @ v, rhs, guess, precondition, o.pcg_rtol, o.pcg_max_iter)
+        x, k, ok = conjugate_gradients(lambda v: A @ v, rhs, guess, precondition, rtol, o.pcg_max_iter,
+                                         reduce=0.1)
         return (x if ok else None), k
 
     def _active_set_column(self, f, lo, hi, x0, offset):
@@ -358,7 +390,7 @@ class BoxQP:
         width = hi - lo
         tol = o.tol_x * max(1.0, float(np.max(width[np.isfinite(width)], initial=0.0)))
         at_lo, at_hi = x0 <= lo, x0 >= hi
-        seen = set()
+        seen, loose_seen = set(), set()
         x, gap = x0, np.inf
         x_prev, nfac, cg = np.clip(x0, lo, hi), 0, 0  # x_prev: the conjugate gradients' warm start
         probe = None  # (s, s'Hs) from the last gap solved: (delta's)^2 / s'Hs <= delta'H^-1 delta
@@ -368,13 +400,17 @@ class BoxQP:
             s = self._solve_full(delta)
             probe = (s, float(delta @ s))
             return max(partial + 0.5 * probe[1], 0.0) / scale
+        tight = False  # every solve to pcg_rtol from now on: the sets met a fixed point or a repeat
         for it in range(1, o.max_iter + 1):
+            loose_step = False
             free = ~(at_lo | at_hi)
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
             if free.any():
                 idx, A = self._blocks.take(free)
                 rhs = -(f[idx] + (H @ x)[idx])  # x is zero on the free entries here
-                x[idx], k_fac, k_cg = self._solve_block(idx, A, rhs, x_prev[idx])
+                # Far from the optimum a step needs only the next guess of the sets, not an exact solve.
+                rtol = o.pcg_rtol if tight else float(np.clip(o.pcg_rtol_gap * gap, o.pcg_rtol, o.pcg_rtol_loose))
+                x[idx], k_fac, k_cg, loose_step = self._solve_block(idx, A, rhs, x_prev[idx], rtol)
                 nfac += k_fac
                 cg += k_cg
             x_prev = x
@@ -403,11 +439,13 @@ class BoxQP:
             new_hi = (free & (x > hi - tol)) | (at_hi & (g < tol))
             done = np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi)
             key = (np.packbits(new_lo).tobytes(), np.packbits(new_hi).tobytes())
-            if done or key in seen or it == o.max_iter:
+            if loose_step and (done or key in seen or key in loose_seen) and it < o.max_iter:
+                tight = True  # a fixed point or a repeat seen through a loose solve: confirm it exactly
+            elif done or key in seen or it == o.max_iter:
                 if not exact:  # report a certified gap, not the bound
                     gap = certified(partial, delta, scale)
                 return x, it, done, gap, nfac, cg
-            seen.add(key)
+            (loose_seen if loose_step else seen).add(key)
             at_lo, at_hi = new_lo, new_hi
         return x, o.max_iter, False, gap, nfac, cg
 

@@ -278,17 +278,20 @@ class Factorization:
 
 
 def conjugate_gradients(apply, b: np.ndarray, x0: np.ndarray, precondition, rtol: float,
-                        max_iter: int) -> tuple[np.ndarray, int, bool]:
+                        max_iter: int, reduce: float = 1.0) -> tuple[np.ndarray, int, bool]:
     """Preconditioned conjugate gradients for an SPD operator: ``(x, iterations, converged)``.
 
     ``apply(v)`` and ``precondition(r)`` map ``(n,)`` vectors to ``(n,)``
     vectors (``precondition`` SPD too); the iterations start from ``x0`` and
-    stop once ``||b - A x|| <= rtol ||b||`` or after ``max_iter`` of them.
-    The preconditioner is not applied after the last update.
+    stop once ``||b - A x|| <= rtol ||b||`` and ``<= reduce ||b - A x0||``
+    (a loose ``rtol`` then still improves on a warm start), or after
+    ``max_iter`` of them. The preconditioner is not applied after the last update.
     """
     x = np.array(x0, dtype=float)
     r = b - apply(x)
-    stop = rtol * max(float(np.linalg.norm(b)), 1e-300)
+    nb = max(float(np.linalg.norm(b)), 1e-300)
+    # Never below what double precision reaches, so that a start that is already exact converges.
+    stop = max(min(rtol * nb, reduce * float(np.linalg.norm(r))), 1e-14 * nb)
     if np.linalg.norm(r) <= stop:
         return x, 0, True
     z = precondition(r)
