@@ -35,7 +35,7 @@ The plot's memory panel shows the larger of the two, the biggest single process.
 ``--timeout`` (whole child process), the larger sizes of that solve in that dimension are skipped.
 
     python benchmarks/scaling.py [--dims 2 3] [--solves bbw bbw-pou biharmonic]
-                                 [--max-vertices N [N3]] [--min-vertices N] [--bones N]
+                                 [--max-vertices N [N3]] [--min-vertices N] [--at-least] [--bones N]
                                  [--timeout S] [--plot PATH]
 
 The defaults (12,000 vertices in 2-D, 8,000 in 3-D, 300 s) took 4-5 minutes on two cores.
@@ -97,16 +97,25 @@ def target_sizes(limit: int) -> list[int]:
     return sizes
 
 
-def calibrate(make, target: int, guess: float, tries: int = 6):
-    """The mesh from ``make(bound)`` whose vertex count is nearest ``target``, by secant steps in log-log."""
-    best, last = None, None
+def calibrate(make, target: int, guess: float, tries: int = 6, at_least: bool = False):
+    """The mesh from ``make(bound)`` whose vertex count is nearest ``target``, by secant steps in log-log.
+
+    ``at_least`` accepts only meshes of ``target`` vertices or more (aiming a little above it), so that a
+    target such as the issue's 100,000 vertices is met rather than approached; the largest mesh made
+    stands in when none reaches it.
+    """
+    aim = target * (1 + SIZE_TOLERANCE / 4) if at_least else target
+    best, last, largest = None, None, None
     bound = guess
     for _ in range(tries):
         mesh = make(bound)
         n = len(mesh[0])
-        if best is None or abs(math.log(n / target)) < abs(math.log(len(best[0]) / target)):
+        if largest is None or n > len(largest[0]):
+            largest = mesh
+        qualifies = n >= target or not at_least
+        if qualifies and (best is None or abs(math.log(n / aim)) < abs(math.log(len(best[0]) / aim))):
             best = mesh
-        if abs(n / target - 1) <= SIZE_TOLERANCE / 2:
+        if qualifies and abs(n / aim - 1) <= SIZE_TOLERANCE / 2:
             break
         # Vertex count ~ bound^slope with slope about -1; flatter near the coarsest mesh.
         slope = -1.0
@@ -114,8 +123,8 @@ def calibrate(make, target: int, guess: float, tries: int = 6):
             slope = math.log(n / last[1]) / math.log(bound / last[0])
         slope = min(max(slope, -1.5), -0.2)
         last = (bound, n)
-        bound *= (target / n) ** (1 / slope)
-    return best
+        bound *= (aim / n) ** (1 / slope)
+    return best if best is not None else largest
 
 
 def chain_rig(rig, n: int):
@@ -129,10 +138,11 @@ def chain_rig(rig, n: int):
     return Rig(joints=joints, bones=np.column_stack([np.arange(n), np.arange(1, n + 1)]))
 
 
-def domains(dim: int, limit: int, bones: int | None = None, least: int = 0):
+def domains(dim: int, limit: int, bones: int | None = None, least: int = 0, at_least: bool = False):
     """Yield ``(V, T, rig)`` meshes of the dimension's example, growing towards ``limit`` vertices.
 
-    ``bones`` re-rigs the 3-D limb (:func:`chain_rig`); targets below ``least`` vertices are skipped.
+    ``bones`` re-rigs the 3-D limb (:func:`chain_rig`); targets below ``least`` vertices are skipped;
+    ``at_least`` makes every mesh at least its target size (:func:`calibrate`).
     """
     from bbweights.domain import tetrahedralize_surface, triangulate_outline
     from bbweights.examples import character_2d, limb_3d
@@ -165,7 +175,7 @@ def domains(dim: int, limit: int, bones: int | None = None, least: int = 0):
         if coarsest is not None and len(coarsest[0]) >= (1 - SIZE_TOLERANCE) * target:
             mesh = coarsest  # no volume bound: TetGen's quality refinement alone
         else:
-            mesh = calibrate(make, target, per_vertex * measure / target)
+            mesh = calibrate(make, target, per_vertex * measure / target, at_least=at_least)
         n = len(mesh[0])
         if n > (1 + SIZE_TOLERANCE) * limit or n < (1 + SIZE_TOLERANCE) * previous:
             continue
@@ -264,6 +274,8 @@ def main() -> None:
                     help="skip the target sizes below N vertices")
     ap.add_argument("--bones", type=int, default=None, metavar="N",
                     help="3-D: rig the limb with a chain of N bones instead of its 3")
+    ap.add_argument("--at-least", action="store_true",
+                    help="mesh each target size to at least that many vertices instead of the nearest count")
     ap.add_argument("--timeout", type=float, default=300.0,
                     help="seconds per run; larger sizes of a solve are skipped after one exceeds it")
     ap.add_argument("--plot", default="scaling.png", help="PNG to write ('' for none)")
@@ -286,7 +298,7 @@ def main() -> None:
         for dim in args.dims:
             late: set[str] = set()
             try:
-                meshes = list(domains(dim, limits[dim], args.bones, args.min_vertices))
+                meshes = list(domains(dim, limits[dim], args.bones, args.min_vertices, args.at_least))
             except BBWError as exc:
                 print(f"{dim}-D meshing failed: {type(exc).__name__}: {exc}", file=sys.stderr)
                 continue

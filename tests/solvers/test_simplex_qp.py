@@ -44,6 +44,44 @@ def test_warm_start_and_single_column():
     cold = solve_simplex_qp(H, F)
     warm = solve_simplex_qp(H, F, x0=cold.x)
     assert warm.success and warm.iterations[0] <= cold.iterations[0]
-    np.testing.assert_allclose(warm.objective.sum(), cold.objective.sum(), rtol=1e-10)
+    # Each is certified within gap_tol (1e-7) of the optimum, so they agree to about that.
+    np.testing.assert_allclose(warm.objective.sum(), cold.objective.sum(), rtol=2e-7)
     one = solve_simplex_qp(H, F[:, :1])
     np.testing.assert_allclose(one.x, 1.0)  # a single handle owns every vertex
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_loose_inner_solves_reach_the_same_certified_optimum(seed):
+    # Inner solves to cg_rtol_gap times the gap (at most cg_rtol_loose) far from the optimum, or to
+    # cg_rtol at every step: both certified within gap_tol of Clarabel's optimum.
+    rng = np.random.default_rng(10 + seed)
+    H = grid_biharmonic(12, 10, 1e-2)
+    F = rng.normal(size=(120, 5)) * 2
+    _, obj = clarabel_coupled(H, F)
+    loose = solve_simplex_qp(H, F)
+    tight = solve_simplex_qp(H, F, cg_rtol_loose=1e-13)
+    for r in (loose, tight):
+        assert r.success and r.duality_gap.max() <= 1e-7
+        assert r.objective.sum() <= obj + 1e-7 * abs(obj)
+    assert loose.cg_iterations[0] < tight.cg_iterations[0]
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_a_fixed_point_reached_through_loose_inner_solves_is_confirmed_tightly(monkeypatch, seed):
+    # On these problems the zero set stops changing while the inner solves are still loose; that is
+    # no answer yet: one more step with a tight inner solve (cg_rtol) confirms it.
+    import bbweights.solvers.simplex_qp as simplex
+
+    real = simplex.conjugate_gradients
+    rtols = []
+
+    def spy(apply, b, x0, precondition, rtol, max_iter, reduce=1.0):
+        rtols.append(rtol)
+        return real(apply, b, x0, precondition, rtol, max_iter, reduce)
+    monkeypatch.setattr(simplex, "conjugate_gradients", spy)
+    H = grid_biharmonic(12, 10, 1e-2)
+    F = np.random.default_rng(seed).normal(size=(120, 4)) * 2
+    r = solve_simplex_qp(H, F)
+    assert rtols[0] == 1e-2 and rtols[-1] == 1e-13  # loose first, confirmed tightly last
+    _, obj = clarabel_coupled(H, F)
+    assert r.success and r.objective.sum() <= obj + 1e-7 * abs(obj)

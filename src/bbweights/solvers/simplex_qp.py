@@ -21,9 +21,11 @@ corrects its own errors) instead of one per column. ``D^{-1/2} H D^{-1/2}``,
 where ``D`` counts the free entries of each row, preconditions it: it is
 ``S^{-1}`` exactly when no entry is fixed.
 
-Measured on woody-points-2d (19 steps, 1,549 CG iterations, 5.1 s), not
-better: starting from the per-handle solution, normalized (21 steps; its zero
-set differs from the coupled one in 2,683 of 11,604 entries); eliminating the
+Measured on woody-points-2d (19 steps, 1,549 CG iterations, 5.1 s, with inner
+solves to at most 1e-6; 20 steps, 593 iterations and 2.7 s with the loose
+schedule of :func:`solve_simplex_qp`), not better: starting from the
+per-handle solution, normalized (21 steps; its zero set differs from the
+coupled one in 2,683 of 11,604 entries); eliminating the
 row sums instead (one free entry per row expressed by the others, then one
 sparse Cholesky per step of the remaining 11,000 unknowns, 70 to 140
 non-zeros per row): 20 steps, 0.27 s per factorization, 6.1 s.
@@ -81,7 +83,7 @@ def _schur_solve(blocks, F, lam0, rtol, maxiter):
 
     XF = apply_inv(F)
     rhs = -1.0 - XF.sum(axis=1)
-    lam, it, _ = conjugate_gradients(S, rhs, lam0, precond, rtol, maxiter)
+    lam, it, _ = conjugate_gradients(S, rhs, lam0, precond, rtol, maxiter, reduce=0.1)
     X = -XF
     X[rows, cols] -= factor.solve(lam[rows])
     return lam, X, it
@@ -111,7 +113,8 @@ def coupled_duality_gap(H: sp.spmatrix, factor, F: np.ndarray, X: np.ndarray, la
 
 def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 100,
                      tol_x: float = 1e-9, kkt_tol: float = 1e-8, gap_tol: float = 1e-7,
-                     offset: float = 0.0, cg_rtol: float = 1e-13, linear_solver: str = "cholmod",
+                     offset: float = 0.0, cg_rtol: float = 1e-13, cg_rtol_loose: float = 1e-2,
+                     cg_rtol_gap: float = 0.1, linear_solver: str = "cholmod",
                      progress: Progress | None = None) -> QPResult:
     """Solve the coupled partition-of-unity QP (see module docstring).
 
@@ -135,8 +138,17 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     offset : float
         Constant added to the total objective (the energy of the fixed values).
     cg_rtol : float
-        Tightest relative residual of the inner conjugate-gradient solves;
-        early iterations use a looser one, tied to the current gap.
+        Tightest relative residual of the inner conjugate-gradient solves.
+    cg_rtol_loose, cg_rtol_gap : float
+        Far from the optimum a step needs only the next guess of the zero
+        set: the inner solves stop at ``cg_rtol_gap`` times the last relative
+        gap, clipped to ``[cg_rtol, cg_rtol_loose]``, and at a tenth of the
+        warm start's residual at least; a fixed point of the sets reached so
+        is confirmed with solves to ``cg_rtol``. Measured (one process, the
+        same run): woody-points-2d 2.7 to 2.8 s instead of 4.2 to 4.4 s with
+        the previous schedule (1e-3 times the gap, at most 1e-6), 593 CG
+        iterations instead of 1,549; woody-cage-2d 3.1 instead of 4.2 s;
+        woody-skeleton-2d 1.8 instead of 1.9 to 2.0 s.
     linear_solver : str
         Factorization backend (:mod:`bbweights.solvers.linalg`). All columns'
         free blocks form one block-diagonal factorization, so each
@@ -169,18 +181,21 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     fixed[np.arange(n), np.argmax(X0, axis=1)] = False
     lam = np.zeros(n)
     nfac = 0
-    seen = set()
+    seen, loose_seen = set(), set()
     converged = False
     X = X0
     gap = np.inf
+    tight = False  # inner solves to cg_rtol only, once the sets met a fixed point through a loose one
+    cg = 0
     for it in range(1, max_iter + 1):
         free = ~fixed
         blocks = _free_blocks(principal, free, linear_solver)
         nfac += int(free.any(axis=0).sum())
         # Inexact Newton: far from the optimum the inner solve need not be tight (the gap is
         # certified on whatever iterate it returns); tighten it as the gap closes.
-        rtol = float(np.clip(1e-3 * gap, cg_rtol, 1e-6)) if np.isfinite(gap) else 1e-6
-        lam, X, _ = _schur_solve(blocks, F, lam, rtol, 10 * n)
+        rtol = cg_rtol if tight else float(np.clip(cg_rtol_gap * gap, cg_rtol, cg_rtol_loose))
+        lam, X, k = _schur_solve(blocks, F, lam, rtol, 10 * n)
+        cg += k
         _, primal, gap_abs = coupled_duality_gap(H, H_factor, F, X, lam)
         gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
         if gap <= gap_tol:
@@ -196,14 +211,22 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         if progress is not None:
             progress(it, max_iter, f"{int((new_fixed != fixed).sum())} changes")
         if np.array_equal(new_fixed, fixed):
+            if rtol > cg_rtol:  # a fixed point seen through a loose solve: confirm it with a tight one
+                tight = True
+                continue
             converged = True
             break
-        # A set met again after exact inner solves is a cycle; after inexact ones it may be progress.
+        # A set met again after tight inner solves is a cycle; after loose ones it may be progress, but
+        # a repeat among them calls for tight solves from then on.
         key = np.packbits(new_fixed).tobytes()
         if rtol <= cg_rtol:
             if key in seen:
                 break
             seen.add(key)
+        elif key in seen or key in loose_seen:
+            tight = True
+        else:
+            loose_seen.add(key)
         fixed = new_fixed
     violation = float(max(np.max(-X, initial=0.0), np.abs(X.sum(axis=1) - 1).max(initial=0.0)))
     X = np.clip(X, 0.0, None)
@@ -217,4 +240,4 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     return QPResult(x=X, status=status, message=message, solver="pdas-simplex",
                     iterations=np.full(m, it), factorizations=nfac, objective=quadratic_objective(H, F, X),
                     max_violation=violation, kkt_residual=kkt, seconds=time.perf_counter() - t0,
-                    fallbacks=np.zeros(m, bool), duality_gap=np.full(m, gap))
+                    fallbacks=np.zeros(m, bool), duality_gap=np.full(m, gap), cg_iterations=np.full(m, cg))
