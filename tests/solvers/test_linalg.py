@@ -178,14 +178,18 @@ def test_large_matrices_are_ordered_by_nested_dissection(monkeypatch):
     assert np.array_equal(factorize(A).permutation(), amd_perm)
 
 
+def spd_system(seed: int, n: int, shift: float):
+    """A dense SPD ``(A, b, diag(A))`` for the conjugate-gradient tests."""
+    rng = np.random.default_rng(seed)
+    R = rng.standard_normal((n, n))
+    A = R @ R.T + shift * np.eye(n)
+    return A, rng.standard_normal(n), np.diag(A)
+
+
 def test_conjugate_gradients_match_a_dense_solve():
     from bbweights.solvers.linalg import conjugate_gradients
 
-    rng = np.random.default_rng(5)
-    R = rng.standard_normal((40, 40))
-    A = R @ R.T + 40 * np.eye(40)
-    b = rng.standard_normal(40)
-    d = np.diag(A)
+    A, b, d = spd_system(5, 40, 40.0)
     x, its, ok = conjugate_gradients(lambda v: A @ v, b, np.zeros(40), lambda r: r / d, 1e-12, 200)
     assert ok and 0 < its <= 40
     np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-9)
@@ -201,13 +205,8 @@ def test_conjugate_gradients_match_a_dense_solve():
 def test_conjugate_gradients_improve_on_a_warm_start_that_already_meets_a_loose_tolerance():
     from bbweights.solvers.linalg import conjugate_gradients
 
-    rng = np.random.default_rng(6)
-    R = rng.standard_normal((60, 60))
-    A = R @ R.T + 5 * np.eye(60)
-    b = rng.standard_normal(60)
-    d = np.diag(A)
-    exact = np.linalg.solve(A, b)
-    x0 = exact + 1e-5 * rng.standard_normal(60)
+    A, b, d = spd_system(6, 60, 5.0)
+    x0 = np.linalg.solve(A, b) + 1e-5 * np.random.default_rng(7).standard_normal(60)
     r0 = np.linalg.norm(b - A @ x0)
     assert r0 < 1e-2 * np.linalg.norm(b)  # the start meets rtol = 1e-2 already
     _, its, ok = conjugate_gradients(lambda v: A @ v, b, x0, lambda r: r / d, 1e-2, 200)
