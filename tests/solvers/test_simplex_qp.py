@@ -85,3 +85,50 @@ def test_a_fixed_point_reached_through_loose_inner_solves_is_confirmed_tightly(m
     assert rtols[0] == 1e-2 and rtols[-1] == 1e-13  # loose first, confirmed tightly last
     _, obj = clarabel_coupled(H, F)
     assert r.success and r.objective.sum() <= obj + 1e-7 * abs(obj)
+
+
+def test_column_groups_balance_the_free_entries():
+    from bbweights.solvers.simplex_qp import _column_groups
+
+    sizes = np.array([10, 9, 1, 1, 8, 2])
+    groups = _column_groups(sizes, 2)
+    assert sorted(np.concatenate(groups).tolist()) == list(range(6))
+    loads = sorted(int(sizes[g].sum()) for g in groups)
+    assert loads[1] - loads[0] <= sizes.max()  # greedy, largest first: within one column of even
+    assert len(groups[0]) > 1 and len(groups[1]) > 1
+    assert len(_column_groups(sizes[:1], 2)) == 1  # no empty group
+
+
+def test_columns_split_over_two_processes_give_the_same_optimum(monkeypatch):
+    import bbweights.solvers.simplex_qp as simplex
+
+    groups = []
+    real = simplex._column_groups
+    monkeypatch.setattr(simplex, "_column_groups", lambda sizes, w: groups.append(real(sizes, w)) or groups[-1])
+    H = grid_biharmonic(12, 10, 1e-2)
+    F = np.random.default_rng(4).normal(size=(120, 5)) * 2
+    one = solve_simplex_qp(H, F, workers=1)
+    two = solve_simplex_qp(H, F, workers=2)
+    assert [len(g) for g in groups] == [1, 2]  # the second run did split the columns
+    _, obj = clarabel_coupled(H, F)
+    for r in (one, two):
+        assert r.success and r.objective.sum() <= obj + 1e-7 * abs(obj)
+        assert np.abs(r.x.sum(axis=1) - 1).max() <= 1e-12
+    np.testing.assert_allclose(two.objective.sum(), one.objective.sum(), rtol=2e-7)
+
+
+def test_a_failing_worker_raises_in_the_caller(monkeypatch):
+    import bbweights.solvers.simplex_qp as simplex
+    from bbweights.errors import SolverError
+
+    real = simplex._ColumnBlocks.factor
+
+    def failing(self, free):
+        if 0 not in self.columns:  # the forked worker's group
+            raise SolverError("factorization failed in the worker")
+        return real(self, free)
+    monkeypatch.setattr(simplex._ColumnBlocks, "factor", failing)
+    H = grid_biharmonic(8, 6, 1e-2)
+    F = np.random.default_rng(5).normal(size=(48, 4)) * 2
+    with pytest.raises(SolverError, match="in the worker"):
+        solve_simplex_qp(H, F, workers=2)

@@ -14,10 +14,13 @@ couples the columns only through the row multipliers ``lam (n,)``::
 
 Eliminating ``x`` leaves ``S lam = r`` with ``S = sum_j E_j H_jj^{-1} E_j'``
 (symmetric positive definite while every row keeps a free entry), solved by
-conjugate gradients. The free blocks ``H_jj`` of all columns are stacked into
-one block-diagonal matrix with one factorization, so each product with ``S``
-is a single back-substitution (without refinement: conjugate gradients
-corrects its own errors) instead of one per column. ``D^{-1/2} H D^{-1/2}``,
+conjugate gradients. The free blocks ``H_jj`` of a group of columns are
+stacked into one block-diagonal matrix with one factorization, so each
+product with ``S`` is a single back-substitution per group (without
+refinement: conjugate gradients corrects its own errors) instead of one per
+column. The columns are split into one group per core, each factored and
+solved in its own forked process, the parts of each product summed here.
+``D^{-1/2} H D^{-1/2}``,
 where ``D`` counts the free entries of each row, preconditions it: it is
 ``S^{-1}`` exactly when no entry is fixed.
 
@@ -32,60 +35,168 @@ non-zeros per row): 20 steps, 0.27 s per factorization, 6.1 s.
 """
 from __future__ import annotations
 
+import multiprocessing as mp
 import time
 
 import numpy as np
 import scipy.sparse as sp
 
 from .box_qp import Progress
+from .parallel import column_workers
 from .linalg import PrincipalBlocks, conjugate_gradients, factorize
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 
-def _free_blocks(blocks: PrincipalBlocks, free: np.ndarray, backend: str):
-    """One factorization of ``blockdiag(H_jj)`` over every column's free entries.
+class _ColumnBlocks:
+    """The free blocks ``H_jj`` of some columns, stacked into one block-diagonal factorization.
 
-    Returns ``(factor, rows, cols)``: entry ``k`` of a stacked vector is entry
-    ``(rows[k], cols[k])`` of an ``(n, m)`` array. Stacking the columns makes
-    each product with ``S`` one solve for all of them instead of ``m``.
-    Within a block the rows follow ``blocks.rank`` (the fill-reducing order of ``H``)
-    when it is known, so the factorization needs no ordering of its own.
+    ``columns`` are this group's columns of the ``(n, m)`` problem. After
+    :meth:`factor`, entry ``k`` of a stacked vector is entry ``(rows[k],
+    cols[k])`` of the group's ``(n, len(columns))`` array. Stacking makes each
+    product with ``S`` one solve for the group instead of one per column.
+    Within a block the rows follow ``principal.rank`` (the fill-reducing order
+    of ``H``) when it is known, so the factorization needs no ordering of its own.
     """
-    rows, cols, subs = [], [], []
-    for j in range(free.shape[1]):
-        idx, sub = blocks.take(free[:, j])
-        rows.append(idx)
-        cols.append(np.full(idx.size, j))
-        subs.append(sub)
-    factor = factorize(sp.block_diag(subs, format="csr"), backend=backend, natural_order=blocks.rank is not None)
-    return factor, np.concatenate(rows), np.concatenate(cols)
 
+    def __init__(self, principal: PrincipalBlocks, columns: np.ndarray, backend: str, n: int):
+        self.principal, self.columns, self.backend, self.n = principal, np.asarray(columns), backend, n
 
-def _schur_solve(blocks, F, lam0, rtol, maxiter):
-    """PCG on ``S lam = r`` over the stacked free blocks (:func:`_free_blocks`); returns (lam, X, cg_iterations)."""
-    n, m = F.shape
-    factor, rows, cols = blocks
+    def factor(self, free: np.ndarray) -> int:
+        """Factor the blocks of ``free (n, m)``'s columns of this group; returns how many are non-empty."""
+        rows, cols, subs = [], [], []
+        for k, j in enumerate(self.columns):
+            idx, sub = self.principal.take(free[:, j])
+            rows.append(idx)
+            cols.append(np.full(idx.size, k))
+            subs.append(sub)
+        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+        self.lu = factorize(sp.block_diag(subs, format="csr"), backend=self.backend,
+                            natural_order=self.principal.rank is not None)
+        return int(sum(sub.shape[0] > 0 for sub in subs))
 
-    def apply_inv(R):  # X = blockdiag(H_jj^{-1}) R, zero on fixed entries
-        X = np.zeros((n, m))
-        X[rows, cols] = factor.solve(R[rows, cols])
+    def counts(self) -> np.ndarray:
+        """``(n,)`` free entries per row over the group's columns."""
+        return np.bincount(self.rows, minlength=self.n).astype(float)
+
+    def inverse(self, R: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
+        """``(n, len(columns))``: ``H_jj^{-1}`` applied to ``R``'s columns (plus ``lam`` in each), zero on fixed entries."""
+        b = R[self.rows, self.columns[self.cols]]
+        if lam is not None:
+            b = b + lam[self.rows]
+        X = np.zeros((self.n, len(self.columns)))
+        X[self.rows, self.cols] = self.lu.solve(b)
         return X
 
-    def S(lam):
-        return np.bincount(rows, weights=factor.solve(lam[rows], refine=0), minlength=n)
+    def schur(self, lam: np.ndarray) -> np.ndarray:
+        """``(n,)``: ``sum_j E_j H_jj^{-1} E_j' lam`` over the group's columns."""
+        return np.bincount(self.rows, weights=self.lu.solve(lam[self.rows], refine=0), minlength=self.n)
 
-    Di = 1.0 / np.bincount(rows, minlength=n)  # D: free entries per row
+    def energy(self, v: np.ndarray) -> np.ndarray:
+        """``(n,)``: ``sum_j E_j H_jj E_j' v`` over the group's columns (the preconditioner's product)."""
+        return np.bincount(self.rows, weights=self.lu.A @ v[self.rows], minlength=self.n)
+
+
+def _serve(conn, group: _ColumnBlocks) -> None:
+    """A forked worker's loop: run ``(method, args)`` requests on ``group`` until told to stop (None)."""
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            return
+        try:
+            conn.send((True, getattr(group, msg[0])(*msg[1])))
+        except Exception as exc:  # handed to the parent, which raises it
+            conn.send((False, exc))
+
+
+class _SplitBlocks:
+    """Every column's free blocks, in groups spread over processes (the first group stays here).
+
+    Each call goes to every group at once, the forked ones first, so the
+    groups work side by side; sums over columns are summed over the groups.
+    The workers are forked once, after ``principal`` exists, and live until
+    :meth:`close`.
+    """
+
+    def __init__(self, principal: PrincipalBlocks, groups: list[np.ndarray], backend: str, n: int):
+        self.groups = [_ColumnBlocks(principal, g, backend, n) for g in groups]
+        self.m = sum(len(g) for g in groups)
+        self.links, self.procs = [], []
+        ctx = mp.get_context("fork")
+        for group in self.groups[1:]:
+            here, there = ctx.Pipe()
+            proc = ctx.Process(target=_serve, args=(there, group), daemon=True)
+            proc.start()
+            self.links.append(here)
+            self.procs.append(proc)
+
+    def _all(self, name: str, *args) -> list:
+        for link in self.links:
+            link.send((name, args))
+        out = [getattr(self.groups[0], name)(*args)]
+        for link in self.links:
+            ok, value = link.recv()
+            if not ok:
+                raise value
+            out.append(value)
+        return out
+
+    def factor(self, free: np.ndarray) -> int:
+        return sum(self._all("factor", free))
+
+    def counts(self) -> np.ndarray:
+        return sum(self._all("counts"))
+
+    def schur(self, lam: np.ndarray) -> np.ndarray:
+        return sum(self._all("schur", lam))
+
+    def energy(self, v: np.ndarray) -> np.ndarray:
+        return sum(self._all("energy", v))
+
+    def inverse(self, R: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
+        X = np.empty((R.shape[0], self.m))
+        for group, part in zip(self.groups, self._all("inverse", R, lam)):
+            X[:, group.columns] = part
+        return X
+
+    def close(self) -> None:
+        """Stop the workers (after an interruption one may be stuck sending: it is terminated)."""
+        for link in self.links:
+            try:
+                link.send(None)
+            except OSError:
+                pass
+        for link, proc in zip(self.links, self.procs):
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join()
+            link.close()
+        self.links, self.procs = [], []
+
+
+def _column_groups(sizes: np.ndarray, workers: int) -> list[np.ndarray]:
+    """Columns split into ``workers`` groups of about equal total ``sizes`` (largest first, greedily)."""
+    load = np.zeros(workers)
+    groups = [[] for _ in range(workers)]
+    for j in np.argsort(-sizes, kind="stable"):
+        k = int(np.argmin(load))
+        groups[k].append(j)
+        load[k] += sizes[j]
+    return [np.sort(np.array(g, dtype=np.int64)) for g in groups if g]
+
+
+def _schur_solve(blocks: _SplitBlocks, F, lam0, rtol, maxiter):
+    """PCG on ``S lam = r`` over the factored free blocks; returns (lam, X, cg_iterations)."""
+    XF = blocks.inverse(F)  # blockdiag(H_jj^{-1}) F, zero on fixed entries
+    Di = 1.0 / blocks.counts()  # D: free entries per row
 
     def precond(r):
-        # sum_j P_j H P_j applied to r / D, divided by D again (see module docstring); the stacked
-        # blocks are blockdiag(H_jj), so the sum over columns is one product
-        return Di * np.bincount(rows, weights=factor.A @ (Di * r)[rows], minlength=n)
+        # sum_j P_j H P_j applied to r / D, divided by D again (see module docstring)
+        return Di * blocks.energy(Di * r)
 
-    XF = apply_inv(F)
     rhs = -1.0 - XF.sum(axis=1)
-    lam, it, _ = conjugate_gradients(S, rhs, lam0, precond, rtol, maxiter, reduce=0.1)
-    X = -XF
-    X[rows, cols] -= factor.solve(lam[rows])
+    lam, it, _ = conjugate_gradients(blocks.schur, rhs, lam0, precond, rtol, maxiter, reduce=0.1)
+    X = -blocks.inverse(F, lam)
     return lam, X, it
 
 
@@ -114,7 +225,7 @@ def coupled_duality_gap(H: sp.spmatrix, factor, F: np.ndarray, X: np.ndarray, la
 def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 100,
                      tol_x: float = 1e-9, kkt_tol: float = 1e-8, gap_tol: float = 1e-7,
                      offset: float = 0.0, cg_rtol: float = 1e-13, cg_rtol_loose: float = 1e-2,
-                     cg_rtol_gap: float = 0.1, linear_solver: str = "cholmod",
+                     cg_rtol_gap: float = 0.1, linear_solver: str = "cholmod", workers: int | None = None,
                      progress: Progress | None = None) -> QPResult:
     """Solve the coupled partition-of-unity QP (see module docstring).
 
@@ -150,9 +261,15 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         iterations instead of 1,549; woody-cage-2d 3.1 instead of 4.2 s;
         woody-skeleton-2d 1.8 instead of 1.9 to 2.0 s.
     linear_solver : str
-        Factorization backend (:mod:`bbweights.solvers.linalg`). All columns'
+        Factorization backend (:mod:`bbweights.solvers.linalg`). A group's
         free blocks form one block-diagonal factorization, so each
-        conjugate-gradient step is one solve whatever the wrapper.
+        conjugate-gradient step is one solve per group whatever the wrapper.
+    workers : int or None
+        Processes sharing the columns' free blocks (each factors and solves
+        its group's; the conjugate gradients sum their parts); None uses
+        every core when the problem is large enough
+        (:func:`~bbweights.solvers.parallel.column_workers`), 1 works in this
+        process only.
     progress : callable(done, total, message) or None
         Called after each active-set iteration (total is ``max_iter``).
 
@@ -170,6 +287,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     d = H.diagonal()
     H_factor = factorize(H, backend=linear_solver)  # for the starting point and the duality gap
     principal = PrincipalBlocks(H, H_factor.rank())
+    workers = column_workers(workers, m, H.nnz * m) if "fork" in mp.get_all_start_methods() else 1
     if x0 is None:
         X0 = H_factor.solve(-F)
         X0 = np.clip(X0, 0, None)
@@ -179,6 +297,18 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     fixed = X0 <= 0
     # Every row needs a free entry: keep the largest one.
     fixed[np.arange(n), np.argmax(X0, axis=1)] = False
+    blocks = _SplitBlocks(principal, _column_groups((~fixed).sum(axis=0), workers), linear_solver, n)
+    try:
+        return _active_sets(H, F, d, H_factor, blocks, fixed, X0, max_iter, tol_x, kkt_tol, gap_tol, offset,
+                            cg_rtol, cg_rtol_loose, cg_rtol_gap, progress, t0)
+    finally:
+        blocks.close()
+
+
+def _active_sets(H, F, d, H_factor, blocks, fixed, X0, max_iter, tol_x, kkt_tol, gap_tol, offset, cg_rtol,
+                 cg_rtol_loose, cg_rtol_gap, progress, t0) -> QPResult:
+    """The active-set loop of :func:`solve_simplex_qp` over the (split) free blocks."""
+    n, m = F.shape
     lam = np.zeros(n)
     nfac = 0
     seen, loose_seen = set(), set()
@@ -189,8 +319,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     cg = 0
     for it in range(1, max_iter + 1):
         free = ~fixed
-        blocks = _free_blocks(principal, free, linear_solver)
-        nfac += int(free.any(axis=0).sum())
+        nfac += blocks.factor(free)
         # Inexact Newton: far from the optimum the inner solve need not be tight (the gap is
         # certified on whatever iterate it returns); tighten it as the gap closes.
         rtol = cg_rtol if tight else float(np.clip(cg_rtol_gap * gap, cg_rtol, cg_rtol_loose))
