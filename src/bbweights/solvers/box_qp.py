@@ -356,9 +356,10 @@ class BoxQP:
         return self._laplacian_blocks
 
     def _pcg(self, idx, A, rhs, guess, rtol):
-        """Conjugate gradients to ``rtol`` on ``A x = rhs``, preconditioned by ``(L_FF M_F^-1 L_FF)^-1``: (x or None, iterations).
+        """Conjugate gradients to ``rtol`` on ``A x = rhs``: (x or None, iterations).
 
-        None when ``L_FF`` does not factor or the iterations run out.
+        Preconditioned by ``(L_FF M_F^-1 L_FF)^-1``; None when ``L_FF`` does
+        not factor or the iterations run out.
         """
         o = self.options
         m = self._laplacian[1]

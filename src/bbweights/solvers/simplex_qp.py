@@ -42,8 +42,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .box_qp import Progress
-from .parallel import column_workers
 from .linalg import PrincipalBlocks, conjugate_gradients, factorize
+from .parallel import column_workers
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 
@@ -70,7 +70,7 @@ class _ColumnBlocks:
             cols.append(np.full(idx.size, k))
             subs.append(sub)
         self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
-        self.lu = factorize(sp.block_diag(subs, format="csr"), backend=self.backend,
+        self.factorization = factorize(sp.block_diag(subs, format="csr"), backend=self.backend,
                             natural_order=self.principal.rank is not None)
         return int(sum(sub.shape[0] > 0 for sub in subs))
 
@@ -79,21 +79,21 @@ class _ColumnBlocks:
         return np.bincount(self.rows, minlength=self.n).astype(float)
 
     def inverse(self, R: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
-        """``(n, len(columns))``: ``H_jj^{-1}`` applied to ``R``'s columns (plus ``lam`` in each), zero on fixed entries."""
+        """``(n, len(columns))``: ``H_jj^{-1}`` applied to ``R``'s columns (plus ``lam``), zero on fixed entries."""
         b = R[self.rows, self.columns[self.cols]]
         if lam is not None:
             b = b + lam[self.rows]
         X = np.zeros((self.n, len(self.columns)))
-        X[self.rows, self.cols] = self.lu.solve(b)
+        X[self.rows, self.cols] = self.factorization.solve(b)
         return X
 
     def schur(self, lam: np.ndarray) -> np.ndarray:
         """``(n,)``: ``sum_j E_j H_jj^{-1} E_j' lam`` over the group's columns."""
-        return np.bincount(self.rows, weights=self.lu.solve(lam[self.rows], refine=0), minlength=self.n)
+        return np.bincount(self.rows, weights=self.factorization.solve(lam[self.rows], refine=0), minlength=self.n)
 
     def energy(self, v: np.ndarray) -> np.ndarray:
         """``(n,)``: ``sum_j E_j H_jj E_j' v`` over the group's columns (the preconditioner's product)."""
-        return np.bincount(self.rows, weights=self.lu.A @ v[self.rows], minlength=self.n)
+        return np.bincount(self.rows, weights=self.factorization.A @ v[self.rows], minlength=self.n)
 
 
 def _serve(conn, group: _ColumnBlocks) -> None:
@@ -157,6 +157,12 @@ class _SplitBlocks:
         for group, part in zip(self.groups, self._all("inverse", R, lam)):
             X[:, group.columns] = part
         return X
+
+    def __enter__(self) -> "_SplitBlocks":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def close(self) -> None:
         """Stop the workers (after an interruption one may be stuck sending: it is terminated)."""
@@ -297,66 +303,56 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     fixed = X0 <= 0
     # Every row needs a free entry: keep the largest one.
     fixed[np.arange(n), np.argmax(X0, axis=1)] = False
-    blocks = _SplitBlocks(principal, _column_groups((~fixed).sum(axis=0), workers), linear_solver, n)
-    try:
-        return _active_sets(H, F, d, H_factor, blocks, fixed, X0, max_iter, tol_x, kkt_tol, gap_tol, offset,
-                            cg_rtol, cg_rtol_loose, cg_rtol_gap, progress, t0)
-    finally:
-        blocks.close()
-
-
-def _active_sets(H, F, d, H_factor, blocks, fixed, X0, max_iter, tol_x, kkt_tol, gap_tol, offset, cg_rtol,
-                 cg_rtol_loose, cg_rtol_gap, progress, t0) -> QPResult:
-    """The active-set loop of :func:`solve_simplex_qp` over the (split) free blocks."""
-    n, m = F.shape
-    lam = np.zeros(n)
-    nfac = 0
-    seen, loose_seen = set(), set()
-    converged = False
-    X = X0
-    gap = np.inf
-    tight = False  # inner solves to cg_rtol only, once the sets met a fixed point through a loose one
-    cg = 0
-    for it in range(1, max_iter + 1):
-        free = ~fixed
-        nfac += blocks.factor(free)
-        # Inexact Newton: far from the optimum the inner solve need not be tight (the gap is
-        # certified on whatever iterate it returns); tighten it as the gap closes.
-        rtol = cg_rtol if tight else float(np.clip(cg_rtol_gap * gap, cg_rtol, cg_rtol_loose))
-        lam, X, k = _schur_solve(blocks, F, lam, rtol, 10 * n)
-        cg += k
-        _, primal, gap_abs = coupled_duality_gap(H, H_factor, F, X, lam)
-        gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
-        if gap <= gap_tol:
-            converged = True
-            break
-        G = (H @ X + F + lam[:, None]) / d[:, None]
-        new_fixed = (free & (X < tol_x)) | (fixed & (G > -tol_x))  # within tol of 0 is at 0 (see BoxQP)
-        # A row may not lose all its free entries; keep the one whose multiplier is most negative.
-        full = new_fixed.all(axis=1)
-        if full.any():
-            rows = np.flatnonzero(full)
-            new_fixed[rows, np.argmin(np.where(fixed[rows], G[rows], X[rows]), axis=1)] = False
-        if progress is not None:
-            progress(it, max_iter, f"{int((new_fixed != fixed).sum())} changes")
-        if np.array_equal(new_fixed, fixed):
-            if rtol > cg_rtol:  # a fixed point seen through a loose solve: confirm it with a tight one
-                tight = True
-                continue
-            converged = True
-            break
-        # A set met again after tight inner solves is a cycle; after loose ones it may be progress, but
-        # a repeat among them calls for tight solves from then on.
-        key = np.packbits(new_fixed).tobytes()
-        if rtol <= cg_rtol:
-            if key in seen:
+    # The columns' free blocks, split over the cores (workers forked once, stopped at the end).
+    with _SplitBlocks(principal, _column_groups((~fixed).sum(axis=0), workers), linear_solver, n) as blocks:
+        lam = np.zeros(n)
+        nfac = 0
+        seen, loose_seen = set(), set()
+        converged = False
+        X = X0
+        gap = np.inf
+        tight = False  # inner solves to cg_rtol only, once the sets met a fixed point through a loose one
+        cg = 0
+        for it in range(1, max_iter + 1):
+            free = ~fixed
+            nfac += blocks.factor(free)
+            # Inexact Newton: far from the optimum the inner solve need not be tight (the gap is
+            # certified on whatever iterate it returns); tighten it as the gap closes.
+            rtol = cg_rtol if tight else float(np.clip(cg_rtol_gap * gap, cg_rtol, cg_rtol_loose))
+            lam, X, k = _schur_solve(blocks, F, lam, rtol, 10 * n)
+            cg += k
+            _, primal, gap_abs = coupled_duality_gap(H, H_factor, F, X, lam)
+            gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
+            if gap <= gap_tol:
+                converged = True
                 break
-            seen.add(key)
-        elif key in seen or key in loose_seen:
-            tight = True
-        else:
-            loose_seen.add(key)
-        fixed = new_fixed
+            G = (H @ X + F + lam[:, None]) / d[:, None]
+            new_fixed = (free & (X < tol_x)) | (fixed & (G > -tol_x))  # within tol of 0 is at 0 (see BoxQP)
+            # A row may not lose all its free entries; keep the one whose multiplier is most negative.
+            full = new_fixed.all(axis=1)
+            if full.any():
+                rows = np.flatnonzero(full)
+                new_fixed[rows, np.argmin(np.where(fixed[rows], G[rows], X[rows]), axis=1)] = False
+            if progress is not None:
+                progress(it, max_iter, f"{int((new_fixed != fixed).sum())} changes")
+            if np.array_equal(new_fixed, fixed):
+                if rtol > cg_rtol:  # a fixed point seen through a loose solve: confirm it with a tight one
+                    tight = True
+                    continue
+                converged = True
+                break
+            # A set met again after tight inner solves is a cycle; after loose ones it may be progress, but
+            # a repeat among them calls for tight solves from then on.
+            key = np.packbits(new_fixed).tobytes()
+            if rtol <= cg_rtol:
+                if key in seen:
+                    break
+                seen.add(key)
+            elif key in seen or key in loose_seen:
+                tight = True
+            else:
+                loose_seen.add(key)
+            fixed = new_fixed
     violation = float(max(np.max(-X, initial=0.0), np.abs(X.sum(axis=1) - 1).max(initial=0.0)))
     X = np.clip(X, 0.0, None)
     X /= X.sum(axis=1, keepdims=True)
