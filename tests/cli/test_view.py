@@ -69,8 +69,12 @@ def test_serves_the_page_and_stops_on_ctrl_c(files):
     """Computes bbw weights (none given), prints the URL, serves the page, stops cleanly on SIGINT."""
     src = Path(__file__).resolve().parents[2] / "src"
     env = dict(os.environ, PYTHONPATH=f"{src}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    # Python's own Ctrl-C handler, as in a terminal: a test run started as a background job of a
+    # non-interactive shell inherits SIGINT ignored, and the signal below would then do nothing.
+    script = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+              "from bbweights.cli import main; main()")
     proc = subprocess.Popen(
-        [sys.executable, "-c", "from bbweights.cli import main; main()", "view", str(files["mesh"]),
+        [sys.executable, "-c", script, "view", str(files["mesh"]),
          "--handles", str(files["rig"]), "--port", "0", "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     lines: queue.Queue = queue.Queue()
