@@ -59,3 +59,11 @@ def test_workers_factorize_and_use_clarabel_after_this_process_did():
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split("\n")[:3] == ["[0, 1, 2, 3]", "[0, 1, 2, 3]", "[0, 1]"]
+
+
+def test_no_workers_where_processes_cannot_be_forked(monkeypatch):
+    import bbweights.solvers.parallel as parallel
+
+    monkeypatch.setattr(parallel, "can_fork", lambda: False)
+    assert parallel.column_workers(4, 20, 10 * MIN_PARALLEL_WORK) == 1
+    assert parallel.column_workers(None, 20, 10 * MIN_PARALLEL_WORK) == 1

@@ -22,8 +22,18 @@ _TASK: Callable | None = None  # what a forked worker runs, set just before the 
 MIN_PARALLEL_WORK = 100_000
 
 
+def can_fork() -> bool:
+    """Whether worker processes can be forked here (they inherit the solver instead of a pickled copy)."""
+    return "fork" in mp.get_all_start_methods()
+
+
 def column_workers(requested: int | None, m: int, work: int) -> int:
-    """Processes to use for ``m`` columns: ``requested``, or every core when ``work`` is large enough."""
+    """Processes to use for ``m`` columns: ``requested``, or every core when ``work`` is large enough.
+
+    1 where processes cannot be forked.
+    """
+    if not can_fork():
+        return 1
     if requested is not None:
         return max(1, min(int(requested), m))
     return min(os.cpu_count() or 1, m) if work > MIN_PARALLEL_WORK else 1
@@ -55,7 +65,7 @@ def map_columns(task: Callable[[int], R], order: Iterable[int], workers: int) ->
     """
     global _TASK
     order = list(order)
-    if workers <= 1 or len(order) <= 1 or "fork" not in mp.get_all_start_methods():
+    if workers <= 1 or len(order) <= 1 or not can_fork():
         for j in order:
             yield j, task(j)
         return

@@ -293,7 +293,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     d = H.diagonal()
     H_factor = factorize(H, backend=linear_solver)  # for the starting point and the duality gap
     principal = PrincipalBlocks(H, H_factor.rank())
-    workers = column_workers(workers, m, H.nnz * m) if "fork" in mp.get_all_start_methods() else 1
+    workers = column_workers(workers, m, H.nnz * m)
     if x0 is None:
         X0 = H_factor.solve(-F)
         X0 = np.clip(X0, 0, None)
