@@ -8,7 +8,18 @@ import scipy.sparse.linalg as spla
 
 from bbweights.errors import SolverError
 from bbweights.fem import k_harmonic_energy
+from bbweights.solvers import cholmod as direct
 from bbweights.solvers.linalg import BACKENDS, PrincipalBlocks, _cpu_blas_core, factorize
+
+
+@pytest.fixture(params=["direct", "cvxopt"], autouse=True)
+def cholmod_path(request, monkeypatch):
+    """Every test runs on both ways to CHOLMOD: called directly, and through cvxopt's wrappers (the fallback)."""
+    if request.param == "cvxopt":
+        monkeypatch.setattr(direct, "available", lambda: False)
+    elif not direct.available():
+        pytest.skip("CHOLMOD cannot be called directly with this cvxopt build")
+    return request.param
 
 
 def biharmonic_block():
@@ -69,6 +80,8 @@ def _is_ldl(f) -> bool:
     """Whether CHOLMOD holds an LDL' factor: its D solve (sys=6) is the identity for an LL' one."""
     from cvxopt import cholmod, matrix
 
+    if isinstance(f._cholmod, direct.Factor):
+        return not f._cholmod.is_ll
     d = matrix(np.ones(f.n))
     cholmod.solve(f._cholmod, d, sys=6)
     return not np.allclose(np.array(d), 1.0)
@@ -151,6 +164,8 @@ def grid_kron_3d(k: int) -> sp.csr_matrix:
 def _factor_nnz(f) -> int:
     from cvxopt import cholmod
 
+    if isinstance(f._cholmod, direct.Factor):
+        return f._cholmod.nnz
     return len(cholmod.getfactor(f._cholmod))  # converts the factor in place: only for throwaway ones
 
 
@@ -265,3 +280,4 @@ def test_cholmod_blas_runs_the_kernels_of_this_cpu():
     assert core == expected
     assert left is None  # the variable is removed again after the import
     assert _blas_core_in_fresh_process({"OPENBLAS_CORETYPE": "Haswell"}) == ["Haswell", "Haswell"]
+

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
+from . import cholmod as direct  # CHOLMOD without cvxopt's wrappers, where its structures check out
 
 BACKENDS = ("cholmod", "superlu")
 
@@ -220,7 +221,9 @@ class Factorization:
                 order = np.arange(self.n)
             elif self.n >= NESTED_DISSECTION_MIN_ROWS and self.A.nnz > NESTED_DISSECTION_MIN_ROW_NNZ * self.n:
                 order = nested_dissection(self.A)
-            self._cholmod = _cholmod_factor(self.A, order, self.mode == "simplicial")
+            simplicial = self.mode == "simplicial"
+            self._cholmod = (direct.Factor(self.A, order, simplicial) if direct.available()
+                             else _cholmod_factor(self.A, order, simplicial))
         else:
             try:
                 self._lu = spla.splu(self.A.tocsc(), permc_spec="MMD_AT_PLUS_A")
@@ -234,6 +237,8 @@ class Factorization:
         """
         if self.backend != "cholmod" or not self.n:
             return None
+        if isinstance(self._cholmod, direct.Factor):
+            return self._cholmod.permutation()
         cholmod, matrix, _ = _cvxopt()
         B = matrix(np.arange(self.n, dtype=np.float64))
         cholmod.solve(self._cholmod, B, sys=7)  # B := P B, so B[k] = perm[k]
@@ -253,6 +258,8 @@ class Factorization:
         return rank
 
     def _solve(self, B: np.ndarray) -> np.ndarray:
+        if isinstance(self._cholmod, direct.Factor):
+            return self._cholmod.solve(B)
         if self._cholmod is not None:
             cholmod, matrix, _ = _cvxopt()
             X = matrix(np.asfortranarray(B, dtype=np.float64))  # a copy, solved in place

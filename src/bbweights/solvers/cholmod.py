@@ -1,0 +1,274 @@
+"""CHOLMOD called directly (ctypes) in the library that cvxopt's wheel bundles.
+
+cvxopt's ``cholmod`` module costs more than CHOLMOD's own work on the
+active-set solvers' small free blocks: its sparse matrices are built from
+triplets, which it sorts, and every call holds the GIL. Measured on a hand
+free block (3,255 rows, 139,239 entries): 2.0 ms to split out the triangle
+and 5.6 ms to build cvxopt's matrix, against 3.6 ms for CHOLMOD's analysis
+and 13 ms for its factorization. Here CHOLMOD reads the block's CSR arrays
+as they are: a symmetric matrix's CSR arrays are its CSC arrays, and with
+``stype = 1`` CHOLMOD ignores the entries below the diagonal.
+
+The structures are declared from CHOLMOD 3's ``cholmod_core.h`` (the
+wheel's library is CHOLMOD 3.0.6). Only the head of ``cholmod_common`` is
+declared (the rest is reserved as opaque bytes), and :func:`available`
+checks it against the defaults that ``cholmod_l_start`` writes, and the
+library's version, before anything is used; where they differ (another
+cvxopt build) the caller keeps to cvxopt's own interface.
+"""
+from __future__ import annotations
+
+import ctypes
+import threading
+from ctypes import POINTER, c_double, c_int, c_int64, c_size_t, c_void_p
+
+import numpy as np
+
+from ..errors import SolverError
+
+# cholmod_core.h
+_NATURAL, _GIVEN, _AMD = 0, 1, 2
+_SIMPLICIAL, _SUPERNODAL = 0, 2
+_LONG, _REAL, _DOUBLE = 2, 1, 0
+_NOT_POSDEF = 1
+SYS_A, SYS_D, SYS_P = 0, 6, 7  # cholmod_solve's systems: A x = b, D x = b, x = P b
+
+
+class _Method(ctypes.Structure):
+    _fields_ = [("lnz", c_double), ("fl", c_double), ("prune_dense", c_double), ("prune_dense2", c_double),
+                ("nd_oksep", c_double), ("other_1", c_double * 4), ("nd_small", c_size_t),
+                ("other_2", c_size_t * 4), ("aggressive", c_int), ("order_for_lu", c_int),
+                ("nd_compress", c_int), ("nd_camd", c_int), ("nd_components", c_int), ("ordering", c_int),
+                ("other_3", c_size_t * 4)]
+
+
+class _Common(ctypes.Structure):
+    """The head of ``cholmod_common`` (CHOLMOD 3), up to the statistics; the rest stays opaque."""
+
+    _fields_ = [("dbound", c_double), ("grow0", c_double), ("grow1", c_double), ("grow2", c_size_t),
+                ("maxrank", c_size_t), ("supernodal_switch", c_double), ("supernodal", c_int),
+                ("final_asis", c_int), ("final_super", c_int), ("final_ll", c_int), ("final_pack", c_int),
+                ("final_monotonic", c_int), ("final_resymbol", c_int), ("zrelax", c_double * 3),
+                ("nrelax", c_size_t * 3), ("prefer_zomplex", c_int), ("prefer_upper", c_int),
+                ("quick_return_if_not_posdef", c_int), ("prefer_binary", c_int), ("print", c_int),
+                ("precise", c_int), ("try_catch", c_int), ("error_handler", c_void_p), ("nmethods", c_int),
+                ("current", c_int), ("selected", c_int), ("method", _Method * 10), ("postorder", c_int),
+                ("default_nesdis", c_int), ("metis_memory", c_double), ("metis_dswitch", c_double),
+                ("metis_nswitch", c_size_t), ("nrow", c_size_t), ("mark", c_int64), ("iworksize", c_size_t),
+                ("xworksize", c_size_t), ("Flag", c_void_p), ("Head", c_void_p), ("Xwork", c_void_p),
+                ("Iwork", c_void_p), ("itype", c_int), ("dtype", c_int), ("no_workspace_reallocate", c_int),
+                ("status", c_int), ("fl", c_double), ("lnz", c_double), ("anz", c_double), ("modfl", c_double),
+                ("malloc_count", c_size_t), ("memory_usage", c_size_t), ("memory_inuse", c_size_t)]
+
+
+class _Sparse(ctypes.Structure):
+    _fields_ = [("nrow", c_size_t), ("ncol", c_size_t), ("nzmax", c_size_t), ("p", c_void_p), ("i", c_void_p),
+                ("nz", c_void_p), ("x", c_void_p), ("z", c_void_p), ("stype", c_int), ("itype", c_int),
+                ("xtype", c_int), ("dtype", c_int), ("sorted", c_int), ("packed", c_int)]
+
+
+class _Dense(ctypes.Structure):
+    _fields_ = [("nrow", c_size_t), ("ncol", c_size_t), ("nzmax", c_size_t), ("d", c_size_t), ("x", c_void_p),
+                ("z", c_void_p), ("xtype", c_int), ("dtype", c_int)]
+
+
+class _FactorHead(ctypes.Structure):
+    """``cholmod_factor`` up to its kind (simplicial or supernodal, LL' or LDL')."""
+
+    _fields_ = [("n", c_size_t), ("minor", c_size_t), ("Perm", c_void_p), ("ColCount", c_void_p),
+                ("IPerm", c_void_p), ("nzmax", c_size_t), ("p", c_void_p), ("i", c_void_p), ("x", c_void_p),
+                ("z", c_void_p), ("nz", c_void_p), ("next", c_void_p), ("prev", c_void_p), ("nsuper", c_size_t),
+                ("ssize", c_size_t), ("xsize", c_size_t), ("maxcsize", c_size_t), ("maxesize", c_size_t),
+                ("super", c_void_p), ("pi", c_void_p), ("px", c_void_p), ("s", c_void_p), ("ordering", c_int),
+                ("is_ll", c_int), ("is_super", c_int), ("is_monotonic", c_int), ("itype", c_int),
+                ("xtype", c_int), ("dtype", c_int)]
+
+
+# cholmod_common is about 2.6 kB in CHOLMOD 3; the opaque rest gets ample room.
+_COMMON_BYTES = 16384
+
+_lib = None  # the bound library, False where it cannot be used
+_state = threading.local()  # one cholmod_common per thread: CHOLMOD's calls are not re-entrant on one
+
+
+def _bind(path: str):
+    lib = ctypes.CDLL(path)
+    P = POINTER
+    for name, res, args in (
+            ("cholmod_l_start", c_int, [c_void_p]),
+            ("cholmod_l_analyze_p", c_void_p, [P(_Sparse), c_void_p, c_void_p, c_size_t, c_void_p]),
+            ("cholmod_l_factorize", c_int, [P(_Sparse), c_void_p, c_void_p]),
+            ("cholmod_l_solve", P(_Dense), [c_int, c_void_p, P(_Dense), c_void_p]),
+            ("cholmod_l_free_factor", c_int, [P(c_void_p), c_void_p]),
+            ("cholmod_l_free_dense", c_int, [P(P(_Dense)), c_void_p]),
+            ("cholmod_version", c_int, [P(c_int)])):
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = res, args
+    return lib
+
+
+def _library_path() -> str | None:
+    """The CHOLMOD library that cvxopt's ``cholmod`` module loaded, or None."""
+    from .linalg import _cvxopt
+
+    try:
+        _cvxopt()  # loads it (and its BLAS, told the CPU's kernels)
+    except SolverError:
+        return None
+    try:
+        with open("/proc/self/maps") as fh:
+            return next((ln.split()[-1] for ln in fh if "libcholmod" in ln), None)
+    except OSError:
+        return None
+
+
+def _new_common(lib) -> ctypes.Array:
+    buf = ctypes.create_string_buffer(_COMMON_BYTES)
+    lib.cholmod_l_start(buf)
+    return buf
+
+
+def _defaults_match(c: _Common) -> bool:
+    """Whether the declared head of ``cholmod_common`` reads back ``cholmod_l_start``'s documented defaults."""
+    m = c.method
+    return (c.grow0 == 1.2 and c.grow1 == 1.2 and c.grow2 == 5 and c.maxrank == 8
+            and c.supernodal_switch == 40.0 and c.supernodal == 1 and c.final_asis == 1
+            and tuple(c.zrelax) == (0.8, 0.1, 0.05) and tuple(c.nrelax) == (4, 16, 48)
+            and c.prefer_upper == 1 and c.print == 3 and c.nmethods == 0 and m[0].prune_dense == 10.0
+            and m[0].ordering == _GIVEN and m[1].ordering == _AMD and c.postorder == 1
+            and c.metis_dswitch == 0.66 and c.metis_nswitch == 3000 and c.itype == _LONG
+            and c.dtype == _DOUBLE and c.status == 0 and c.malloc_count == 0 and c.memory_inuse == 0)
+
+
+def available() -> bool:
+    """Whether CHOLMOD can be called directly (found, version 3, and its structures as declared)."""
+    global _lib
+    if _lib is None:
+        _lib = False
+        path = _library_path()
+        if path is not None:
+            try:
+                lib = _bind(path)
+                version = (c_int * 3)()
+                lib.cholmod_version(version)
+                if version[0] == 3 and _defaults_match(_Common.from_buffer(_new_common(lib))):
+                    _lib = lib
+            except (OSError, AttributeError):
+                pass
+    return _lib is not False
+
+
+def _common() -> tuple[ctypes.Array, _Common]:
+    """This thread's ``cholmod_common`` (made on first use) and its declared head."""
+    buf = getattr(_state, "common", None)
+    if buf is None:
+        buf = _state.common = _new_common(_lib)
+        head = _Common.from_buffer(buf)
+        head.print = 0  # errors are raised here, not printed
+        head.try_catch = 0
+    return buf, _Common.from_buffer(buf)
+
+
+class Factor:
+    """CHOLMOD's factorization of a sparse SPD matrix, read from its CSR arrays without copies.
+
+    Parameters
+    ----------
+    A : (n, n) scipy CSR matrix
+        Symmetric; only its upper triangle is read (as CSC, the same arrays).
+    order : (n,) int or None
+        The fill-reducing order to use, None to let CHOLMOD choose (AMD).
+    simplicial : bool
+        LDL' (simplicial) instead of LL' (supernodal).
+
+    Raises
+    ------
+    SolverError
+        Where ``A`` is not positive definite (any pivot of D not positive,
+        for LDL') or CHOLMOD fails. Call :func:`available` first.
+    """
+
+    def __init__(self, A, order: np.ndarray | None, simplicial: bool):
+        self._ptr = None
+        self.n = n = A.shape[0]
+        indptr = np.ascontiguousarray(A.indptr, dtype=np.int64)
+        indices = np.ascontiguousarray(A.indices, dtype=np.int64)
+        data = np.ascontiguousarray(A.data, dtype=np.float64)
+        S = _Sparse(nrow=n, ncol=n, nzmax=len(data), p=indptr.ctypes.data, i=indices.ctypes.data, nz=None,
+                    x=data.ctypes.data, z=None, stype=1, itype=_LONG, xtype=_REAL, dtype=_DOUBLE,
+                    sorted=int(A.has_sorted_indices), packed=1)
+        buf, c = _common()
+        saved = (c.supernodal, c.nmethods, c.method[0].ordering)
+        c.supernodal = _SIMPLICIAL if simplicial else _SUPERNODAL
+        perm = None
+        if order is not None:  # taken as it is: by default CHOLMOD would also try AMD
+            perm = np.ascontiguousarray(order, dtype=np.int64)
+            c.nmethods, c.method[0].ordering = 1, _GIVEN
+        try:
+            ptr = _lib.cholmod_l_analyze_p(ctypes.byref(S), None if perm is None else perm.ctypes.data, None, 0,
+                                           buf)
+            self._ptr = ptr or None
+            if not ptr or c.status < 0:
+                self._free()
+                raise SolverError(f"CHOLMOD's analysis failed (status {c.status})")
+            _lib.cholmod_l_factorize(ctypes.byref(S), ptr, buf)
+            status = c.status
+        finally:
+            c.supernodal, c.nmethods, c.method[0].ordering = saved
+        failure = None
+        if status == _NOT_POSDEF or (status >= 0 and self._head().minor < n):
+            failure = (f"Cholesky factorization failed (column {self._head().minor}); "
+                       "the matrix is not positive definite")
+        elif status < 0:
+            failure = f"CHOLMOD's factorization failed (status {status})"
+        elif simplicial and n and not np.all(self.solve(np.ones(n), SYS_D) > 0):
+            failure = ("Cholesky factorization failed (a pivot of the LDL' factorization is not positive); "
+                       "the matrix is not positive definite")
+        if failure is not None:
+            self._free()  # now, not when the traceback that holds this object goes
+            raise SolverError(failure)
+
+    def _head(self) -> _FactorHead:
+        return _FactorHead.from_address(self._ptr)
+
+    @property
+    def is_ll(self) -> bool:
+        """Whether the factor is LL' (supernodal) rather than LDL' (simplicial)."""
+        return bool(self._head().is_ll)
+
+    @property
+    def nnz(self) -> int:
+        """Entries stored in the factor (with a supernodal one's explicit zeros)."""
+        h = self._head()
+        if h.is_super:
+            return int(h.xsize)
+        return int(np.ctypeslib.as_array(ctypes.cast(h.ColCount, POINTER(c_int64)), (self.n,)).sum())
+
+    def permutation(self) -> np.ndarray:
+        """The fill-reducing order, ``(n,)`` int: the factor is of ``A[perm][:, perm]``."""
+        return np.ctypeslib.as_array(ctypes.cast(self._head().Perm, POINTER(c_int64)), (self.n,)).copy()
+
+    def solve(self, B: np.ndarray, system: int = SYS_A) -> np.ndarray:
+        """Solve ``system`` (``SYS_A``: ``A X = B``) for ``B (n,)`` or ``(n, k)``; returns B's shape."""
+        B = np.asarray(B, dtype=np.float64)
+        Bf = np.asfortranarray(B.reshape(self.n, -1))
+        k = Bf.shape[1]
+        D = _Dense(nrow=self.n, ncol=k, nzmax=self.n * k, d=self.n, x=Bf.ctypes.data, z=None, xtype=_REAL,
+                   dtype=_DOUBLE)
+        buf, c = _common()
+        X = _lib.cholmod_l_solve(system, self._ptr, ctypes.byref(D), buf)
+        if not X:
+            raise SolverError(f"CHOLMOD's solve failed (status {c.status})")
+        try:
+            out = np.ctypeslib.as_array(ctypes.cast(X.contents.x, POINTER(c_double)), (k, self.n)).T.copy()
+        finally:
+            _lib.cholmod_l_free_dense(ctypes.byref(X), buf)
+        return out.reshape(B.shape)
+
+    def _free(self) -> None:
+        if self._ptr and _lib:
+            ptr = c_void_p(self._ptr)
+            self._ptr = None
+            _lib.cholmod_l_free_factor(ctypes.byref(ptr), _common()[0])
+
+    __del__ = _free

@@ -1,0 +1,97 @@
+"""CHOLMOD called directly: the same factorizations as through cvxopt, a safe fallback, and thread safety."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from bbweights.errors import SolverError
+from bbweights.solvers import cholmod as direct
+from bbweights.solvers.linalg import factorize
+
+from .test_linalg import _factor_nnz, _is_ldl, biharmonic_block, wide_spd_block
+
+pytestmark = pytest.mark.skipif(not direct.available(), reason="CHOLMOD cannot be called directly with this cvxopt build")
+
+
+def test_both_paths_to_cholmod_factor_alike(monkeypatch):
+    rng = np.random.default_rng(8)
+    for A in (biharmonic_block(), wide_spd_block()):
+        B = rng.standard_normal((A.shape[0], 2))
+        f = factorize(A, refine=0)
+        assert isinstance(f._cholmod, direct.Factor)
+        perm, X, ldl = f.permutation(), f.solve(B), _is_ldl(f)
+        with monkeypatch.context() as m:
+            m.setattr(direct, "available", lambda: False)
+            g = factorize(A, refine=0)
+            assert not isinstance(g._cholmod, direct.Factor)
+            # The same order and kind: the same factorization, only called differently.
+            assert np.array_equal(g.permutation(), perm)
+            np.testing.assert_allclose(g.solve(B), X, rtol=1e-10, atol=1e-13 * np.abs(X).max())
+            assert _is_ldl(g) == ldl
+
+
+def test_an_unexpected_cholmod_layout_falls_back_to_cvxopt(monkeypatch):
+    # A cvxopt build with another CHOLMOD: its cholmod_common would not read back the documented defaults.
+    monkeypatch.setattr(direct, "_lib", None)
+    monkeypatch.setattr(direct, "_defaults_match", lambda c: False)
+    assert not direct.available()
+    A = biharmonic_block()
+    f = factorize(A)
+    assert not isinstance(f._cholmod, direct.Factor)
+    b = np.ones(A.shape[0])
+    np.testing.assert_allclose(A @ f.solve(b), b, atol=1e-8)
+    monkeypatch.setattr(direct, "_lib", None)
+    monkeypatch.undo()
+    assert direct.available()  # found again with the real check
+
+
+def test_direct_cholmod_factors_side_by_side_in_threads():
+    # cvxopt's wrappers hold the GIL; called directly, CHOLMOD runs in threads, each with its own common.
+    from concurrent.futures import ThreadPoolExecutor
+
+    A = wide_spd_block()
+    rng = np.random.default_rng(9)
+    Bs = [rng.standard_normal(A.shape[0]) for _ in range(8)]
+    ref = [np.linalg.solve(A.toarray(), b) for b in Bs]
+
+    def work(k):
+        f = factorize(A, refine=0, mode="supernodal" if k % 2 else "simplicial")
+        return f.solve(Bs[k])
+
+    with ThreadPoolExecutor(4) as pool:
+        out = list(pool.map(work, range(8)))
+    for x, r in zip(out, ref):
+        np.testing.assert_allclose(x, r, rtol=1e-7, atol=1e-10 * np.abs(r).max())
+
+
+def test_the_declared_common_reads_back_cholmods_defaults():
+    c = direct._Common.from_buffer(direct._new_common(direct._lib))
+    assert direct._defaults_match(c)
+    c.maxrank = 4  # one field off (as in another layout): refused
+    assert not direct._defaults_match(c)
+
+
+def test_a_dropped_factor_gives_its_memory_back():
+    _, common = direct._common()
+    A = wide_spd_block()
+    before = common.memory_inuse
+    f = direct.Factor(A, None, simplicial=False)
+    f.solve(np.ones(A.shape[0]))
+    assert common.memory_inuse > before + 8 * _factor_nnz(factorize(A))  # the factor's values at least
+    del f
+    assert common.memory_inuse == before
+
+
+@pytest.mark.parametrize("simplicial", [True, False])
+def test_an_indefinite_matrix_is_refused_in_either_mode(simplicial):
+    A = wide_spd_block().tolil()
+    A[5, 5] = -1.0
+    with pytest.raises(SolverError, match="not positive definite"):
+        direct.Factor(sp.csr_matrix(A), None, simplicial=simplicial)
+    # ... and the refusal leaves nothing behind in the common
+    _, common = direct._common()
+    before = common.memory_inuse
+    with pytest.raises(SolverError):
+        direct.Factor(sp.csr_matrix(A), np.arange(A.shape[0]), simplicial=simplicial)
+    assert common.memory_inuse == before
