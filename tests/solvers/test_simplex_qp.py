@@ -66,7 +66,7 @@ def test_loose_inner_solves_reach_the_same_certified_optimum(seed):
     assert loose.cg_iterations[0] < tight.cg_iterations[0]
 
 
-@pytest.mark.parametrize("seed", [0, 3])
+@pytest.mark.parametrize("seed", [26, 31])
 def test_a_fixed_point_reached_through_loose_inner_solves_is_confirmed_tightly(monkeypatch, seed):
     # On these problems the zero set stops changing while the inner solves are still loose; that is
     # no answer yet: one more step with a tight inner solve (cg_rtol) confirms it.
@@ -132,3 +132,32 @@ def test_a_failing_worker_raises_in_the_caller(monkeypatch):
     F = np.random.default_rng(5).normal(size=(48, 4)) * 2
     with pytest.raises(SolverError, match="in the worker"):
         solve_simplex_qp(H, F, workers=2)
+
+
+def test_the_preconditioner_inverts_the_schur_complement_when_nothing_is_fixed():
+    from bbweights.solvers.linalg import PrincipalBlocks
+    from bbweights.solvers.simplex_qp import _SplitBlocks
+
+    H = sp.csr_matrix(grid_biharmonic(8, 7, 1e-2))
+    n, m = H.shape[0], 3
+    r = np.random.default_rng(5).normal(size=n)
+    with _SplitBlocks(PrincipalBlocks(H, None), [np.arange(m)], "cholmod", n) as blocks:
+        blocks.factor(np.ones((n, m), dtype=bool))
+        Ri = 1.0 / blocks.weigh(np.full((n, m), 1.0 / m))  # equal weights
+        S_r = blocks.schur(r)
+        np.testing.assert_allclose(S_r, m * np.linalg.solve(H.toarray(), r), rtol=1e-8)
+        np.testing.assert_allclose(Ri * blocks.energy(Ri * S_r), r, rtol=1e-8)  # P S r = r
+
+
+def test_weighing_the_preconditioner_by_the_iterate_saves_conjugate_gradient_iterations(monkeypatch):
+    import bbweights.solvers.simplex_qp as simplex
+
+    H = grid_biharmonic(14, 12, 1e-2)
+    F = np.random.default_rng(6).normal(size=(168, 5)) * 2
+    _, obj = clarabel_coupled(H, F)
+    weighted = solve_simplex_qp(H, F, workers=1)
+    monkeypatch.setattr(simplex, "PRECONDITIONER_FLOOR", 1.0)  # every weight 1: the row counts' scaling
+    equal = solve_simplex_qp(H, F, workers=1)
+    for r in (weighted, equal):
+        assert r.success and r.objective.sum() <= obj + 1e-7 * abs(obj)
+    assert weighted.cg_iterations[0] < 0.7 * equal.cg_iterations[0]

@@ -20,11 +20,21 @@ product with ``S`` is a single back-substitution per group (without
 refinement: conjugate gradients corrects its own errors) instead of one per
 column. The columns are split into one group per core, each factored and
 solved in its own forked process, the parts of each product summed here.
-``D^{-1/2} H D^{-1/2}``,
-where ``D`` counts the free entries of each row, preconditions it: it is
-``S^{-1}`` exactly when no entry is fixed.
 
-Measured on woody-points-2d (19 steps, 1,549 CG iterations, 5.1 s, with inner
+The preconditioner is ``sum_j E_j W_j H_jj W_j E_j'``, where the diagonal
+``W_j`` weigh each free entry by the last iterate's value of it (at least
+``PRECONDITIONER_FLOOR``), divided by its row's sum of weights. With equal
+weights (``1 / D``, ``D`` the free entries per row) it would be ``S^{-1}``
+exactly when no entry is fixed, but S is far from that where supports end: a
+column near the end of its support (small weight) adds little to ``S``
+there, and the weights say how little. Measured with one process (CG
+iterations and seconds, equal weights against the iterate's):
+woody-points-2d 597 against 85 (3.5 against 2.0 s), woody-skeleton-2d 725
+against 117 (2.1 against 1.3 s), woody-cage-2d 369 against 95 (4.6 against
+3.0 s), hand-skeleton-3d 1,214 against 202 (55.6 against 20.0 s), for the
+same number of steps within one.
+
+Measured on woody-points-2d (with equal weights: 19 steps, 1,549 CG iterations, 5.1 s, with inner
 solves to at most 1e-6; 20 steps, 593 iterations and 2.7 s with the loose
 schedule of :func:`solve_simplex_qp`), not better: starting from the
 per-handle solution, normalized (21 steps; its zero set differs from the
@@ -45,6 +55,10 @@ from .box_qp import Progress
 from .linalg import PrincipalBlocks, conjugate_gradients, factorize
 from .parallel import column_workers
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
+
+# The preconditioner's smallest weight of a free entry (the weights being the iterate's values, in [0, 1]).
+# On woody-points-2d 1e-2 took 157 CG iterations, 1e-3 88, 1e-4 85 and 1e-6 86.
+PRECONDITIONER_FLOOR = 1e-4
 
 
 class _ColumnBlocks:
@@ -74,9 +88,13 @@ class _ColumnBlocks:
                             natural_order=self.principal.rank is not None)
         return int(sum(sub.shape[0] > 0 for sub in subs))
 
-    def counts(self) -> np.ndarray:
-        """``(n,)`` free entries per row over the group's columns."""
-        return np.bincount(self.rows, minlength=self.n).astype(float)
+    def weigh(self, X: np.ndarray) -> np.ndarray:
+        """Weigh the free entries by ``X (n, m)`` for :meth:`energy`; returns ``(n,)`` their row sums here.
+
+        Each free entry's weight is its value in ``X``, at least ``PRECONDITIONER_FLOOR``.
+        """
+        self.weights = np.maximum(X[self.rows, self.columns[self.cols]], PRECONDITIONER_FLOOR)
+        return np.bincount(self.rows, weights=self.weights, minlength=self.n)
 
     def inverse(self, R: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
         """``(n, len(columns))``: ``H_jj^{-1}`` applied to ``R``'s columns (plus ``lam``), zero on fixed entries."""
@@ -92,8 +110,9 @@ class _ColumnBlocks:
         return np.bincount(self.rows, weights=self.factorization.solve(lam[self.rows], refine=0), minlength=self.n)
 
     def energy(self, v: np.ndarray) -> np.ndarray:
-        """``(n,)``: ``sum_j E_j H_jj E_j' v`` over the group's columns (the preconditioner's product)."""
-        return np.bincount(self.rows, weights=self.factorization.A @ v[self.rows], minlength=self.n)
+        """``(n,)``: ``sum_j E_j W_j H_jj W_j E_j' v`` over the group's columns, ``W_j`` the weights of :meth:`weigh`."""
+        w = self.weights
+        return np.bincount(self.rows, weights=w * (self.factorization.A @ (w * v[self.rows])), minlength=self.n)
 
 
 def _serve(conn, group: _ColumnBlocks) -> None:
@@ -143,8 +162,8 @@ class _SplitBlocks:
     def factor(self, free: np.ndarray) -> int:
         return sum(self._all("factor", free))
 
-    def counts(self) -> np.ndarray:
-        return sum(self._all("counts"))
+    def weigh(self, X: np.ndarray) -> np.ndarray:
+        return sum(self._all("weigh", X))
 
     def schur(self, lam: np.ndarray) -> np.ndarray:
         return sum(self._all("schur", lam))
@@ -191,14 +210,16 @@ def _column_groups(sizes: np.ndarray, workers: int) -> list[np.ndarray]:
     return [np.sort(np.array(g, dtype=np.int64)) for g in groups if g]
 
 
-def _schur_solve(blocks: _SplitBlocks, F, lam0, rtol, maxiter):
-    """PCG on ``S lam = r`` over the factored free blocks; returns (lam, X, cg_iterations)."""
+def _schur_solve(blocks: _SplitBlocks, F, X, lam0, rtol, maxiter):
+    """PCG on ``S lam = r`` over the factored free blocks, preconditioned with the weights of ``X``.
+
+    Returns (lam, X, cg_iterations); see the module docstring.
+    """
     XF = blocks.inverse(F)  # blockdiag(H_jj^{-1}) F, zero on fixed entries
-    Di = 1.0 / blocks.counts()  # D: free entries per row
+    Ri = 1.0 / blocks.weigh(X)  # each row's weights are divided by their sum
 
     def precond(r):
-        # sum_j P_j H P_j applied to r / D, divided by D again (see module docstring)
-        return Di * blocks.energy(Di * r)
+        return Ri * blocks.energy(Ri * r)
 
     rhs = -1.0 - XF.sum(axis=1)
     lam, it, _ = conjugate_gradients(blocks.schur, rhs, lam0, precond, rtol, maxiter, reduce=0.1)
@@ -319,7 +340,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
             # Inexact Newton: far from the optimum the inner solve need not be tight (the gap is
             # certified on whatever iterate it returns); tighten it as the gap closes.
             rtol = cg_rtol if tight else float(np.clip(cg_rtol_gap * gap, cg_rtol, cg_rtol_loose))
-            lam, X, k = _schur_solve(blocks, F, lam, rtol, 10 * n)
+            lam, X, k = _schur_solve(blocks, F, X, lam, rtol, 10 * n)
             cg += k
             _, primal, gap_abs = coupled_duality_gap(H, H_factor, F, X, lam)
             gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
