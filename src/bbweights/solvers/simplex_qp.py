@@ -98,11 +98,11 @@ class _ColumnBlocks:
 
     def inverse(self, R: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
         """``(n, len(columns))``: ``H_jj^{-1}`` applied to ``R``'s columns (plus ``lam``), zero on fixed entries."""
-        b = R[self.rows, self.columns[self.cols]]
+        b = np.take(R, self.rows * R.shape[1] + self.columns[self.cols])  # R[rows, columns[cols]], flat
         if lam is not None:
-            b = b + lam[self.rows]
+            b += lam[self.rows]
         X = np.zeros((self.n, len(self.columns)))
-        X[self.rows, self.cols] = self.factorization.solve(b)
+        np.put(X, self.rows * len(self.columns) + self.cols, self.factorization.solve(b))
         return X
 
     def schur(self, lam: np.ndarray) -> np.ndarray:
@@ -228,25 +228,26 @@ def _schur_solve(blocks: _SplitBlocks, F, X, lam0, rtol, maxiter):
 
 
 def coupled_duality_gap(H: sp.spmatrix, factor, F: np.ndarray, X: np.ndarray, lam: np.ndarray
-                        ) -> tuple[np.ndarray, float, float]:
-    """Feasible point, its objective and a certified bound on its distance to the coupled optimum.
+                        ) -> tuple[np.ndarray, float, float, np.ndarray]:
+    """Feasible point, its objective, a certified bound on its distance to the coupled optimum, and ``G``.
 
     As for the box problem (:meth:`~bbweights.solvers.box_qp.BoxQP.duality_gap`):
-    with the row multipliers ``lam`` and ``g_j = H x_j + f_j + lam``, the
-    correctly signed multipliers of the zero entries form a dual point and the
-    remainder ``delta_j`` of ``g_j`` is absorbed with one solve of ``H`` per
-    column::
+    with the row multipliers ``lam`` and ``G = H X + F + lam`` (returned, the
+    active-set test's gradient), the correctly signed multipliers of the zero
+    entries form a dual point and the remainder ``delta_j`` of ``g_j`` is
+    absorbed with one solve of ``H`` per column::
 
         d = sum_j (-1/2 x_j'H x_j + x_j'delta_j - 1/2 delta_j' H^-1 delta_j) - lam'1  <=  p*
     """
-    G = H @ X + F + lam[:, None]
+    HX = H @ X
+    G = HX + F + lam[:, None]
     delta = np.where((X <= 0) & (G >= 0), 0.0, G)
-    dual = (-0.5 * np.sum(X * (H @ X)) + np.sum(X * delta) - 0.5 * np.sum(delta * factor.solve(delta))
+    dual = (-0.5 * np.sum(X * HX) + np.sum(X * delta) - 0.5 * np.sum(delta * factor.solve(delta))
             - lam.sum())
     Xf = np.clip(X, 0.0, None)
     Xf /= Xf.sum(axis=1, keepdims=True)
     primal = float(quadratic_objective(H, F, Xf).sum())
-    return Xf, primal, max(primal - dual, 0.0)
+    return Xf, primal, max(primal - dual, 0.0), G
 
 
 def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 100,
@@ -342,12 +343,12 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
             rtol = cg_rtol if tight else float(np.clip(cg_rtol_gap * gap, cg_rtol, cg_rtol_loose))
             lam, X, k = _schur_solve(blocks, F, X, lam, rtol, 10 * n)
             cg += k
-            _, primal, gap_abs = coupled_duality_gap(H, H_factor, F, X, lam)
+            _, primal, gap_abs, G = coupled_duality_gap(H, H_factor, F, X, lam)
             gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
             if gap <= gap_tol:
                 converged = True
                 break
-            G = (H @ X + F + lam[:, None]) / d[:, None]
+            G /= d[:, None]
             new_fixed = (free & (X < tol_x)) | (fixed & (G > -tol_x))  # within tol of 0 is at 0 (see BoxQP)
             # A row may not lose all its free entries; keep the one whose multiplier is most negative.
             full = new_fixed.all(axis=1)
