@@ -7,8 +7,10 @@ factors the full biharmonic matrix 1.4 times faster than CHOLMOD built
 against Debian's SuiteSparse 5.12 and OpenBLAS (through scikit-sparse, the
 previous fast backend, which needed apt and a compiler) and 4 times faster
 than the cholespy wheel (the previous default); its solves with 20
-right-hand sides take 1.5 times longer. scipy's SuperLU is the fallback.
-Both expose ``factor.solve(B)`` for a vector or an ``(n, k)`` block of
+right-hand sides take 1.5 times longer. CHOLMOD is called directly in the
+wheel's library where its structures check out (:mod:`.cholmod`: no
+conversion of each matrix, and the GIL is released), through cvxopt's
+wrappers otherwise. scipy's SuperLU is the fallback. Both expose ``factor.solve(B)`` for a vector or an ``(n, k)`` block of
 right-hand sides. Sparse matrices (2-D meshes) are factored simplicially and
 dense ones (3-D) supernodally, and a principal submatrix can reuse the full
 matrix's fill-reducing order (``natural_order``, :meth:`Factorization.rank`).
