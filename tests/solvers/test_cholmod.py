@@ -95,3 +95,20 @@ def test_an_indefinite_matrix_is_refused_in_either_mode(simplicial):
     with pytest.raises(SolverError):
         direct.Factor(sp.csr_matrix(A), np.arange(A.shape[0]), simplicial=simplicial)
     assert common.memory_inuse == before
+
+
+def test_unsorted_rows_and_duplicate_entries_are_read_as_scipy_reads_them():
+    A = wide_spd_block()
+    rng = np.random.default_rng(10)
+    # Every row's entries twice, as halves, in a shuffled order: CSR arrays as scipy keeps them unsummed.
+    counts = np.diff(A.indptr)
+    row_of = np.repeat(np.arange(A.shape[0]), counts)
+    key = np.lexsort((rng.random(2 * A.nnz), np.tile(row_of, 2)))
+    data, indices = np.tile(A.data / 2, 2)[key], np.tile(A.indices, 2)[key]
+    M = sp.csr_matrix((data, indices, np.concatenate([[0], np.cumsum(2 * counts)])), shape=A.shape)
+    assert not M.has_sorted_indices and not M.has_canonical_format
+    np.testing.assert_array_equal(M.toarray(), A.toarray())
+    b = rng.standard_normal(A.shape[0])
+    for simplicial in (True, False):
+        x = direct.Factor(M, None, simplicial=simplicial).solve(b)
+        np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-8)

@@ -176,6 +176,7 @@ class Factor:
     ----------
     A : (n, n) scipy CSR matrix
         Symmetric; only its upper triangle is read (as CSC, the same arrays).
+        Duplicate entries are summed (in a copy).
     order : (n,) int or None
         The fill-reducing order to use, None to let CHOLMOD choose (AMD).
     simplicial : bool
@@ -191,12 +192,15 @@ class Factor:
     def __init__(self, A, order: np.ndarray | None, simplicial: bool):
         self._ptr = None
         self.n = n = A.shape[0]
+        if not A.has_canonical_format:  # CHOLMOD would not sum duplicate entries
+            A = A.copy()
+            A.sum_duplicates()
         indptr = np.ascontiguousarray(A.indptr, dtype=np.int64)
         indices = np.ascontiguousarray(A.indices, dtype=np.int64)
         data = np.ascontiguousarray(A.data, dtype=np.float64)
         S = _Sparse(nrow=n, ncol=n, nzmax=len(data), p=indptr.ctypes.data, i=indices.ctypes.data, nz=None,
                     x=data.ctypes.data, z=None, stype=1, itype=_LONG, xtype=_REAL, dtype=_DOUBLE,
-                    sorted=int(A.has_sorted_indices), packed=1)
+                    sorted=1, packed=1)
         buf, c = _common()
         saved = (c.supernodal, c.nmethods, c.method[0].ordering)
         c.supernodal = _SIMPLICIAL if simplicial else _SUPERNODAL
@@ -269,6 +273,9 @@ class Factor:
         if self._ptr and _lib:
             ptr = c_void_p(self._ptr)
             self._ptr = None
-            _lib.cholmod_l_free_factor(ctypes.byref(ptr), _common()[0])
+            try:
+                _lib.cholmod_l_free_factor(ctypes.byref(ptr), _common()[0])
+            except (AttributeError, TypeError):  # at interpreter exit, once this module is torn down
+                pass
 
     __del__ = _free
