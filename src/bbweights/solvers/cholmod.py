@@ -160,13 +160,13 @@ def available() -> bool:
 
 def _common() -> tuple[ctypes.Array, _Common]:
     """This thread's ``cholmod_common`` (made on first use) and its declared head."""
-    buf = getattr(_state, "common", None)
-    if buf is None:
-        buf = _state.common = _new_common(_lib)
+    common = getattr(_state, "common", None)
+    if common is None:
+        buf = _new_common(_lib)
         head = _Common.from_buffer(buf)
         head.print = 0  # errors are raised here, not printed
-        head.try_catch = 0
-    return buf, _Common.from_buffer(buf)
+        common = _state.common = (buf, head)
+    return common
 
 
 class Factor:
