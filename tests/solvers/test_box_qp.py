@@ -203,8 +203,8 @@ def test_preconditioned_cg_blocks_give_the_factored_answer():
     direct = BoxQP(P.H, BoxQPOptions(workers=1), laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy)
     assert direct.success and direct.cg_iterations.sum() == 0  # blocks below pcg_min_rows are factored
     # Every block solved to pcg_rtol (no loose early steps): the same steps as factored.
-    pcg = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0, pcg_rtol_loose=1e-11), laplacian=P.laplacian).solve(
-        P.F, offset=P.fixed_energy)
+    pcg = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0, pcg_min_flops=0, pcg_rtol_loose=1e-11),
+                laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy)
     assert pcg.success
     assert pcg.cg_iterations.sum() > 0  # a column whose start is already exact needs none
     np.testing.assert_allclose(pcg.x, direct.x, atol=1e-8)
@@ -213,11 +213,29 @@ def test_preconditioned_cg_blocks_give_the_factored_answer():
     ref = solve_qp(P.H, P.F[:, 1], lo=0.0, hi=1.0, backend="clarabel", tol=1e-10)
     assert pcg.objective[1] <= ref.objective[0] + BoxQPOptions().gap_tol * abs(ref.objective[0] + P.fixed_energy[1])
     # Conjugate gradients that run out of iterations hand the block to a factorization.
-    capped = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0, pcg_max_iter=1), laplacian=P.laplacian).solve(
-        P.F, offset=P.fixed_energy)
+    capped = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0, pcg_min_flops=0, pcg_max_iter=1),
+                   laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy)
     assert capped.success
     np.testing.assert_allclose(capped.x, direct.x, atol=1e-8)
     assert capped.factorizations > direct.factorizations
+
+
+def test_blocks_that_factor_cheaply_are_factored_instead_of_solved_by_cg():
+    from bbweights.solvers import cholmod
+
+    if not cholmod.available():
+        pytest.skip("the operation count needs CHOLMOD called directly")
+    P = cube_bbw_problem()
+    runs = {}
+    for min_flops in (0.0, 1e300):  # every large block by CG; none (each counts fewer operations)
+        o = BoxQPOptions(workers=1, pcg_min_rows=0, pcg_min_flops=min_flops)
+        runs[min_flops] = BoxQP(P.H, o, laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy)
+    assert runs[0.0].cg_iterations.sum() > 0 and runs[1e300].cg_iterations.sum() == 0
+    factored = BoxQP(P.H, BoxQPOptions(workers=1), laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy)
+    np.testing.assert_array_equal(runs[1e300].iterations, factored.iterations)  # the factored steps exactly
+    np.testing.assert_allclose(runs[1e300].x, factored.x, atol=1e-12)
+    for r in runs.values():
+        assert r.success and np.all(r.duality_gap <= BoxQPOptions().gap_tol)
 
 
 def test_laplacian_splitting_of_the_wrong_shape_is_refused():
@@ -272,7 +290,7 @@ def test_loose_early_cg_solves_keep_the_answer_certified():
     P = cube_bbw_problem()
     runs = {}
     for loose in (1e-11, 1e-2, 0.5):
-        runs[loose] = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0, pcg_rtol_loose=loose),
+        runs[loose] = BoxQP(P.H, BoxQPOptions(workers=1, pcg_min_rows=0, pcg_min_flops=0, pcg_rtol_loose=loose),
                             laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy)
     tight = runs[1e-11]
     for loose in (1e-2, 0.5):
@@ -289,7 +307,7 @@ def test_stalled_loose_solves_are_confirmed_exactly(monkeypatch):
     # A loose solve that does not move (here: it returns its warm start) makes the active sets repeat;
     # that is no cycle yet: the column goes on with solves to pcg_rtol and converges.
     P = cube_bbw_problem()
-    o = BoxQPOptions(workers=1, pcg_min_rows=0, fallback=None)
+    o = BoxQPOptions(workers=1, pcg_min_rows=0, pcg_min_flops=0, fallback=None)
     q = BoxQP(P.H, o, laplacian=P.laplacian)
     real = q._pcg
     loose = []

@@ -112,3 +112,27 @@ def test_unsorted_rows_and_duplicate_entries_are_read_as_scipy_reads_them():
     for simplicial in (True, False):
         x = direct.Factor(M, None, simplicial=simplicial).solve(b)
         np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-8)
+
+
+def test_a_factorization_below_the_asked_operation_count_is_declined():
+    A = wide_spd_block()
+    f = direct.Factor(A, None, simplicial=False)
+    assert f.flops > 0
+    # CHOLMOD's count grows with the matrix: the leading block takes fewer operations.
+    half = A.shape[0] // 2
+    assert direct.Factor(sp.csr_matrix(A[:half, :half]), None, simplicial=False).flops < f.flops
+    _, common = direct._common()
+    before = common.memory_inuse
+    with pytest.raises(direct.Declined) as declined:
+        direct.Factor(A, None, simplicial=False, min_flops=2 * f.flops)
+    assert declined.value.flops == f.flops and common.memory_inuse == before  # nothing kept
+    assert factorize(A, min_flops=2 * f.flops) is None
+    g = factorize(A, min_flops=0.5 * f.flops, refine=0)
+    b = np.ones(A.shape[0])
+    np.testing.assert_allclose(g.solve(b), np.linalg.solve(A.toarray(), b), rtol=1e-8)
+
+
+def test_the_cvxopt_path_factors_whatever_the_operation_count(monkeypatch):
+    monkeypatch.setattr(direct, "available", lambda: False)  # no count there: min_flops is ignored
+    A = wide_spd_block()
+    assert factorize(A, min_flops=1e300) is not None

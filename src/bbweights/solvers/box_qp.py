@@ -164,6 +164,18 @@ class BoxQPOptions:
         5.2 s from 4,000, 5.3 s from 3,000, 5.2 to 5.5 s from 8,000;
         bbbunny 7.5 to 8.0 s from 4,000 as from 5,000 (no block that
         large), but 8.4 to 8.5 s from 3,000.
+    pcg_min_flops : float
+        Of those blocks, the ones whose Laplacian block ``L_FF`` takes fewer
+        operations than this to factor (CHOLMOD's analysis count, where
+        CHOLMOD is called directly: ``min_flops`` of :func:`~.linalg.factorize`)
+        are factored after all. Blocks of the same size differ fourfold in this
+        count with their shape, and the factorization's time follows it,
+        while the conjugate gradients' cost does not (one worker, blocks of
+        3,500 to 4,500 rows, mean times: bbbunny ``L_FF`` 8e6 operations,
+        factored 17.6 ms against 28.1 ms by CG; the hand 1.2e7, 23.0 against
+        23.5 ms; the bunny 2.7e7, 32.5 against 28.0 ms; from 4,500 rows the
+        bunny's 4.7e7 to 7.9e7, 47 to 83 ms against 40 to 62 ms). The count
+        of ``H_FF``'s factorization is about ten times ``L_FF``'s.
     pcg_rtol : float
         Relative residual at which those conjugate gradients stop near the
         optimum (a factor with one refinement step reaches about 1e-12 on
@@ -198,6 +210,7 @@ class BoxQPOptions:
     linear_solver: str = "cholmod"
     workers: int | None = None
     pcg_min_rows: int = 4000
+    pcg_min_flops: float = 1e7
     pcg_rtol: float = 1e-11
     pcg_rtol_loose: float = 1e-2
     pcg_rtol_gap: float = 0.1
@@ -366,13 +379,16 @@ class BoxQP:
         mask = np.zeros(self.n, dtype=bool)
         mask[idx] = True
         idx_l, L_FF = self._laplacian_order().take(mask)
+        try:  # a block whose L_FF factors this cheaply factors faster than CG solves it (pcg_min_flops)
+            fL = factorize(L_FF, backend=o.linear_solver, natural_order=True, mode="supernodal",
+                           min_flops=o.pcg_min_flops)
+        except SolverError:
+            return None, 0
+        if fL is None:
+            return None, 0
         where = np.empty(self.n, dtype=np.int64)
         where[idx] = np.arange(len(idx))
         p = where[idx_l]  # L_FF's rows among A's
-        try:
-            fL = factorize(L_FF, backend=o.linear_solver, natural_order=True, mode="supernodal")
-        except SolverError:
-            return None, 0
         mf = m[idx_l]
 
         def precondition(r):

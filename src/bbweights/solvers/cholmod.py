@@ -169,6 +169,14 @@ def _common() -> tuple[ctypes.Array, _Common]:
     return common
 
 
+class Declined(Exception):
+    """A factorization not made: its analysis counted fewer operations (``flops``) than asked for."""
+
+    def __init__(self, flops: float):
+        super().__init__(f"{flops:.3g} operations")
+        self.flops = flops
+
+
 class Factor:
     """CHOLMOD's factorization of a sparse SPD matrix, read from its CSR arrays without copies.
 
@@ -181,6 +189,15 @@ class Factor:
         The fill-reducing order to use, None to let CHOLMOD choose (AMD).
     simplicial : bool
         LDL' (simplicial) instead of LL' (supernodal).
+    min_flops : float or None
+        Raise :class:`Declined` instead of factoring when the analysis counts
+        fewer operations than this (a cheaper method is at hand for such).
+
+    Attributes
+    ----------
+    flops : float
+        CHOLMOD's count of the factorization's floating-point operations
+        (an LL' count, from the analysis).
 
     Raises
     ------
@@ -189,7 +206,7 @@ class Factor:
         for LDL') or CHOLMOD fails. Call :func:`available` first.
     """
 
-    def __init__(self, A, order: np.ndarray | None, simplicial: bool):
+    def __init__(self, A, order: np.ndarray | None, simplicial: bool, min_flops: float | None = None):
         self._ptr = None
         self.n = n = A.shape[0]
         if not A.has_canonical_format:  # CHOLMOD would not sum duplicate entries
@@ -215,6 +232,10 @@ class Factor:
             if not ptr or c.status < 0:
                 self._free()
                 raise SolverError(f"CHOLMOD's analysis failed (status {c.status})")
+            self.flops = float(c.fl)
+            if min_flops is not None and self.flops < min_flops:
+                self._free()
+                raise Declined(self.flops)
             _lib.cholmod_l_factorize(ctypes.byref(S), ptr, buf)
             status = c.status
         finally:
