@@ -167,8 +167,8 @@ class Factorization:
         ``"cholmod"`` is CHOLMOD's sparse Cholesky: simplicial LDL' for
         matrices with at most ``SIMPLICIAL_MAX_ROW_NNZ`` non-zeros per row
         (2-D meshes, woody: solves 1.4 to 1.7 times faster, factorizations
-        1.3 times slower than supernodal, which pays in the coupled solver's
-        CG), supernodal LL' for denser ones (3-D: 2.7 times faster to factor
+        1.3 times slower than supernodal, which pays where one factor
+        serves many solves), supernodal LL' for denser ones (3-D: 2.7 times faster to factor
         than simplicial on the hand).
         ``"superlu"`` is scipy's LU (slow in 3-D).
     refine : int

@@ -84,8 +84,11 @@ class _ColumnBlocks:
             cols.append(np.full(idx.size, k))
             subs.append(sub)
         self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+        # Supernodal in 2-D too: with about 10 conjugate-gradient steps per factorization, the faster
+        # factorization outweighs simplicial LDL' solves being faster (woody-cage-2d 1.59 to 1.64 s against
+        # 1.69 to 1.76 s, woody-points-2d 1.23 to 1.24 against 1.31 to 1.33, alternating).
         self.factorization = factorize(sp.block_diag(subs, format="csr"), backend=self.backend,
-                            natural_order=self.principal.rank is not None)
+                                       natural_order=self.principal.rank is not None, mode="supernodal")
         return int(sum(sub.shape[0] > 0 for sub in subs))
 
     def weigh(self, X: np.ndarray) -> np.ndarray:
