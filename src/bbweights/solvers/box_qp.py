@@ -372,7 +372,8 @@ class BoxQP:
         """Conjugate gradients to ``rtol`` on ``A x = rhs``: (x or None, iterations).
 
         Preconditioned by ``(L_FF M_F^-1 L_FF)^-1``; None when ``L_FF`` does
-        not factor or the iterations run out.
+        not factor, factors cheaply enough for ``A`` to be factored instead
+        (``pcg_min_flops``), or the iterations run out.
         """
         o = self.options
         m = self._laplacian[1]

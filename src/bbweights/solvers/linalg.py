@@ -10,8 +10,8 @@ than the cholespy wheel (the previous default); its solves with 20
 right-hand sides take 1.5 times longer. CHOLMOD is called directly in the
 wheel's library where its structures check out (:mod:`.cholmod`: no
 conversion of each matrix, and the GIL is released), through cvxopt's
-wrappers otherwise. scipy's SuperLU is the fallback. Both expose ``factor.solve(B)`` for a vector or an ``(n, k)`` block of
-right-hand sides. Sparse matrices (2-D meshes) are factored simplicially and
+wrappers otherwise. scipy's SuperLU is the fallback. Both expose
+``factor.solve(B)`` for a vector or an ``(n, k)`` block of right-hand sides. Sparse matrices (2-D meshes) are factored simplicially and
 dense ones (3-D) supernodally, and a principal submatrix can reuse the full
 matrix's fill-reducing order (``natural_order``, :meth:`Factorization.rank`).
 """
@@ -168,8 +168,8 @@ class Factorization:
         matrices with at most ``SIMPLICIAL_MAX_ROW_NNZ`` non-zeros per row
         (2-D meshes, woody: solves 1.4 to 1.7 times faster, factorizations
         1.3 times slower than supernodal, which pays where one factor
-        serves many solves), supernodal LL' for denser ones (3-D: 2.7 times faster to factor
-        than simplicial on the hand).
+        serves many solves), supernodal LL' for denser ones (3-D: 2.7 times
+        faster to factor than simplicial on the hand).
         ``"superlu"`` is scipy's LU (slow in 3-D).
     refine : int
         Steps of iterative refinement per solve. One step recovers the digits
