@@ -11,9 +11,10 @@ right-hand sides take 1.5 times longer. CHOLMOD is called directly in the
 wheel's library where its structures check out (:mod:`.cholmod`: no
 conversion of each matrix, and the GIL is released), through cvxopt's
 wrappers otherwise. scipy's SuperLU is the fallback. Both expose
-``factor.solve(B)`` for a vector or an ``(n, k)`` block of right-hand sides. Sparse matrices (2-D meshes) are factored simplicially and
-dense ones (3-D) supernodally, and a principal submatrix can reuse the full
-matrix's fill-reducing order (``natural_order``, :meth:`Factorization.rank`).
+``factor.solve(B)`` for a vector or an ``(n, k)`` block of right-hand sides.
+Sparse matrices (2-D meshes) are factored simplicially and dense ones (3-D)
+supernodally, and a principal submatrix can reuse the full matrix's
+fill-reducing order (``natural_order``, :meth:`Factorization.rank`).
 """
 from __future__ import annotations
 
