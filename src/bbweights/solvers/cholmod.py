@@ -27,11 +27,11 @@ import numpy as np
 from ..errors import SolverError
 
 # cholmod_core.h
-_NATURAL, _GIVEN, _AMD = 0, 1, 2
+_GIVEN, _AMD = 1, 2
 _SIMPLICIAL, _SUPERNODAL = 0, 2
 _LONG, _REAL, _DOUBLE = 2, 1, 0
 _NOT_POSDEF = 1
-SYS_A, SYS_D, SYS_P = 0, 6, 7  # cholmod_solve's systems: A x = b, D x = b, x = P b
+SYS_A, SYS_D = 0, 6  # cholmod_solve's systems: A x = b, D x = b
 
 
 class _Method(ctypes.Structure):
@@ -109,17 +109,13 @@ def _bind(path: str):
 
 def _library_path() -> str | None:
     """The CHOLMOD library that cvxopt's ``cholmod`` module loaded, or None."""
-    from .linalg import _cvxopt
+    from .linalg import _cvxopt, loaded_library
 
     try:
         _cvxopt()  # loads it (and its BLAS, told the CPU's kernels)
     except SolverError:
         return None
-    try:
-        with open("/proc/self/maps") as fh:
-            return next((ln.split()[-1] for ln in fh if "libcholmod" in ln), None)
-    except OSError:
-        return None
+    return loaded_library("libcholmod")
 
 
 def _new_common(lib) -> ctypes.Array:

@@ -88,16 +88,27 @@ def _cvxopt():
     return cholmod, matrix, spmatrix
 
 
+def loaded_library(*parts: str) -> str | None:
+    """The path of a shared library loaded in this process whose path holds every one of ``parts``, or None.
+
+    Read from ``/proc/self/maps`` (None where there is none, as off Linux).
+    """
+    try:
+        with open("/proc/self/maps") as fh:
+            return next((ln.split()[-1] for ln in fh if all(p in ln for p in parts)), None)
+    except OSError:
+        return None
+
+
 def blas_core() -> str | None:
     """The kernel family (OpenBLAS's core name) that the CHOLMOD backend's BLAS runs, or None if unknown."""
     import ctypes
 
     _cvxopt()
+    path = loaded_library("cvxopt", "libopenblas")
+    if path is None:
+        return None
     try:
-        with open("/proc/self/maps") as fh:
-            path = next((ln.split()[-1] for ln in fh if "cvxopt" in ln and "libopenblas" in ln), None)
-        if path is None:
-            return None
         name = ctypes.CDLL(path).openblas_get_corename
     except (OSError, AttributeError):
         return None
