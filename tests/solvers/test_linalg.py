@@ -255,6 +255,25 @@ def test_principal_blocks_are_the_submatrices_in_the_given_order(with_rank):
                                    atol=1e-10 * np.abs(np.linalg.solve(sub.toarray(), b)).max())
 
 
+@pytest.mark.parametrize("with_rank", [True, False])
+def test_stacked_principal_blocks_are_the_blocks_on_a_diagonal(with_rank):
+    rng = np.random.default_rng(8)
+    A = biharmonic_block()
+    n = A.shape[0]
+    blocks = PrincipalBlocks(A, rng.permutation(n) if with_rank else None)
+    masks = rng.random((n, 4)) < [0.3, 0.0, 0.6, 1.0]  # an empty block among them
+    rows, cols, B = blocks.take_stacked(masks)
+    taken = [blocks.take(masks[:, c]) for c in range(4)]
+    np.testing.assert_array_equal(rows, np.concatenate([idx for idx, _ in taken]))
+    np.testing.assert_array_equal(cols, np.repeat(np.arange(4), masks.sum(axis=0)))
+    np.testing.assert_array_equal(B.toarray(), sp.block_diag([sub for _, sub in taken]).toarray())
+    assert B.has_canonical_format and B.has_sorted_indices
+    # The flags are set, not computed: the arrays must deserve them (scipy checks them afresh here).
+    assert sp.csr_matrix((B.data, B.indices.copy(), B.indptr.copy()), shape=B.shape).has_canonical_format
+    rows, cols, B = blocks.take_stacked(masks[:, :0])
+    assert B.shape == (0, 0) and rows.size == cols.size == 0
+
+
 def _blas_core_in_fresh_process(env):
     import json
     import os

@@ -75,9 +75,9 @@ def test_a_fixed_point_reached_through_loose_inner_solves_is_confirmed_tightly(m
     real = simplex.conjugate_gradients
     rtols = []
 
-    def spy(apply, b, x0, precondition, rtol, max_iter, reduce=1.0):
+    def spy(apply, b, x0, precondition, rtol, max_iter, **kw):
         rtols.append(rtol)
-        return real(apply, b, x0, precondition, rtol, max_iter, reduce)
+        return real(apply, b, x0, precondition, rtol, max_iter, **kw)
     monkeypatch.setattr(simplex, "conjugate_gradients", spy)
     H = grid_biharmonic(12, 10, 1e-2)
     F = np.random.default_rng(seed).normal(size=(120, 4)) * 2
@@ -108,8 +108,11 @@ def test_columns_split_over_two_processes_give_the_same_optimum(monkeypatch):
     H = grid_biharmonic(12, 10, 1e-2)
     F = np.random.default_rng(4).normal(size=(120, 5)) * 2
     one = solve_simplex_qp(H, F, workers=1)
+    calls = len(groups)
     two = solve_simplex_qp(H, F, workers=2)
-    assert [len(g) for g in groups] == [1, 2]  # the second run did split the columns
+    assert {len(g) for g in groups[:calls]} == {1}
+    assert {len(g) for g in groups[calls:]} == {2}  # the second run did split the columns, at every step
+    assert len(groups) - calls == two.iterations[0] + 1  # dealt out at the start and at each factorization
     _, obj = clarabel_coupled(H, F)
     for r in (one, two):
         assert r.success and r.objective.sum() <= obj + 1e-7 * abs(obj)
@@ -123,10 +126,10 @@ def test_a_failing_worker_raises_in_the_caller(monkeypatch):
 
     real = simplex._ColumnBlocks.factor
 
-    def failing(self, free):
-        if 0 not in self.columns:  # the forked worker's group
+    def failing(self, free, columns=None):
+        if 0 not in columns:  # the forked worker's group
             raise SolverError("factorization failed in the worker")
-        return real(self, free)
+        return real(self, free, columns)
     monkeypatch.setattr(simplex._ColumnBlocks, "factor", failing)
     H = grid_biharmonic(8, 6, 1e-2)
     F = np.random.default_rng(5).normal(size=(48, 4)) * 2
@@ -141,7 +144,7 @@ def test_the_preconditioner_inverts_the_schur_complement_when_nothing_is_fixed()
     H = sp.csr_matrix(grid_biharmonic(8, 7, 1e-2))
     n, m = H.shape[0], 3
     r = np.random.default_rng(5).normal(size=n)
-    with _SplitBlocks(PrincipalBlocks(H, None), [np.arange(m)], "cholmod", n) as blocks:
+    with _SplitBlocks(PrincipalBlocks(H, None), None, [np.arange(m)], "cholmod", n) as blocks:
         blocks.factor(np.ones((n, m), dtype=bool))
         Ri = 1.0 / blocks.weigh(np.full((n, m), 1.0 / m))  # equal weights
         S_r = blocks.schur(r)

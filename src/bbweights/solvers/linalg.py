@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import sys
+from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -303,7 +304,8 @@ class Factorization:
 
 
 def conjugate_gradients(apply, b: np.ndarray, x0: np.ndarray, precondition, rtol: float,
-                        max_iter: int, reduce: float = 1.0) -> tuple[np.ndarray, int, bool]:
+                        max_iter: int, reduce: float = 1.0, r0: np.ndarray | None = None,
+                        on_update: Callable[[float], None] | None = None) -> tuple[np.ndarray, int, bool]:
     """Preconditioned conjugate gradients for an SPD operator: ``(x, iterations, converged)``.
 
     ``apply(v)`` and ``precondition(r)`` map ``(n,)`` vectors to ``(n,)``
@@ -311,9 +313,15 @@ def conjugate_gradients(apply, b: np.ndarray, x0: np.ndarray, precondition, rtol
     stop once ``||b - A x|| <= rtol ||b||`` and ``<= reduce ||b - A x0||``
     (a loose ``rtol`` then still improves on a warm start), or after
     ``max_iter`` of them. The preconditioner is not applied after the last update.
+
+    ``r0``, where the caller has it, is ``b - A x0`` (it saves one product).
+    ``on_update(alpha)`` is called after each update ``x += alpha p``, ``p``
+    being the vector of the last ``apply``: a caller whose ``apply`` computes
+    more than ``A p`` can so follow ``x`` (the coupled solver keeps the
+    primal iterate that belongs to it without another solve).
     """
     x = np.array(x0, dtype=float)
-    r = b - apply(x)
+    r = b - apply(x) if r0 is None else np.array(r0, dtype=float)
     nb = max(float(np.linalg.norm(b)), 1e-300)
     # Never below what double precision reaches, so that a start that is already exact converges.
     stop = max(min(rtol * nb, reduce * float(np.linalg.norm(r))), 1e-14 * nb)
@@ -326,6 +334,8 @@ def conjugate_gradients(apply, b: np.ndarray, x0: np.ndarray, precondition, rtol
         Ap = apply(p)
         alpha = rz / (p @ Ap)
         x += alpha * p
+        if on_update is not None:
+            on_update(alpha)
         r -= alpha * Ap
         if np.linalg.norm(r) <= stop:
             return x, k, True
@@ -377,6 +387,29 @@ class PrincipalBlocks:
             return idx, self._A[idx][:, idx]
         pos = np.sort(self.rank[np.asarray(mask, dtype=bool)])
         return self.perm[pos], self._A[pos][:, pos]  # increasing positions keep the rows sorted
+
+    def take_stacked(self, masks: np.ndarray) -> tuple[np.ndarray, np.ndarray, sp.csr_matrix]:
+        """The blocks of every column of ``masks (n, k)`` in one block-diagonal matrix: ``(rows, cols, B)``.
+
+        Block ``c`` is :meth:`take` of ``masks[:, c]``; row ``s`` of ``B`` is
+        row ``rows[s]`` of ``A`` in block ``cols[s]``. The blocks' arrays are
+        joined as they are (sorted, canonical), which on the hand's coupled
+        solve takes a tenth of the time of ``scipy.sparse.block_diag``.
+        """
+        taken = [self.take(masks[:, c]) for c in range(masks.shape[1])]
+        if not taken:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), sp.csr_matrix((0, 0))
+        sizes = np.array([idx.size for idx, _ in taken], dtype=np.int64)
+        nnz = np.array([sub.nnz for _, sub in taken], dtype=np.int64)
+        n = int(sizes.sum())
+        first_row, first_entry = np.cumsum(sizes) - sizes, np.cumsum(nnz) - nnz
+        indptr = np.concatenate([sub.indptr[:-1] + e for (_, sub), e in zip(taken, first_entry)] + [[nnz.sum()]])
+        indices = np.concatenate([sub.indices + r for (_, sub), r in zip(taken, first_row)])
+        data = np.concatenate([sub.data for _, sub in taken])
+        B = sp.csr_matrix((data, indices, indptr.astype(indices.dtype, copy=False)), shape=(n, n), copy=False)
+        B.has_sorted_indices = True
+        B.has_canonical_format = True
+        return (np.concatenate([idx for idx, _ in taken]), np.repeat(np.arange(len(taken)), sizes), B)
 
 
 def factorize(A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural_order: bool = False,

@@ -19,7 +19,14 @@ stacked into one block-diagonal matrix with one factorization, so each
 product with ``S`` is a single back-substitution per group (without
 refinement: conjugate gradients corrects its own errors) instead of one per
 column. The columns are split into one group per core, each factored and
-solved in its own forked process, the parts of each product summed here.
+solved in its own forked process, the parts of each product summed here;
+they are dealt out again at every step, by their free entries, and the
+duality gap's solves with ``H`` are split the same way. The primal iterate
+is followed through the conjugate gradients instead of being solved for
+afterwards, so a step of ``k`` iterations costs ``k + 1`` solves per group
+(it was ``k + 3``). With the three, the hand took 8.6 to 8.8 s instead of
+9.3 to 9.9 s (alternating runs, two processes), the same 20 steps and 197
+iterations to the same objective.
 
 The preconditioner is ``sum_j E_j W_j H_jj W_j E_j'``, where the diagonal
 ``W_j`` weigh each free entry by the last iterate's value of it (at least
@@ -47,6 +54,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import time
+from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -64,32 +72,40 @@ PRECONDITIONER_FLOOR = 1e-4
 class _ColumnBlocks:
     """The free blocks ``H_jj`` of some columns, stacked into one block-diagonal factorization.
 
-    ``columns`` are this group's columns of the ``(n, m)`` problem. After
-    :meth:`factor`, entry ``k`` of a stacked vector is entry ``(rows[k],
-    cols[k])`` of the group's ``(n, len(columns))`` array. Stacking makes each
-    product with ``S`` one solve for the group instead of one per column.
-    Within a block the rows follow ``principal.rank`` (the fill-reducing order
-    of ``H``) when it is known, so the factorization needs no ordering of its own.
+    ``columns`` are this group's columns of the ``(n, m)`` problem (they may
+    change at each :meth:`factor`). After it, entry ``k`` of a stacked vector
+    is entry ``(rows[k], cols[k])`` of the group's ``(n, len(columns))``
+    array. Stacking makes each product with ``S`` one solve for the group
+    instead of one per column. Within a block the rows follow
+    ``principal.rank`` (the fill-reducing order of ``H``) when it is known,
+    so the factorization needs no ordering of its own. ``H_factor``, the
+    factorization of the whole ``H``, serves the duality gap's solves.
+
+    A conjugate-gradient solve of ``S lam = r`` (:func:`_schur_solve`) keeps
+    the group's part of the primal iterate ``X = -blockdiag(H_jj^{-1}) (F +
+    E' lam)`` in step with ``lam``: :meth:`start` solves for the first
+    ``lam``, each :meth:`schur` keeps its solve, and :meth:`advance` adds it
+    in with the step length, so ``X`` needs no solve of its own.
     """
 
-    def __init__(self, principal: PrincipalBlocks, columns: np.ndarray, backend: str, n: int):
-        self.principal, self.columns, self.backend, self.n = principal, np.asarray(columns), backend, n
+    def __init__(self, principal: PrincipalBlocks, H_factor, columns: np.ndarray, backend: str, n: int):
+        self.principal, self.H_factor, self.backend, self.n = principal, H_factor, backend, n
+        self.columns = np.asarray(columns)
 
-    def factor(self, free: np.ndarray) -> int:
-        """Factor the blocks of ``free (n, m)``'s columns of this group; returns how many are non-empty."""
-        rows, cols, subs = [], [], []
-        for k, j in enumerate(self.columns):
-            idx, sub = self.principal.take(free[:, j])
-            rows.append(idx)
-            cols.append(np.full(idx.size, k))
-            subs.append(sub)
-        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+    def factor(self, free: np.ndarray, columns: np.ndarray | None = None) -> int:
+        """Factor the blocks of ``free (n, m)``'s columns of this group (now ``columns``, when given).
+
+        Returns how many blocks are non-empty.
+        """
+        if columns is not None:
+            self.columns = np.asarray(columns)
+        self.rows, self.cols, A = self.principal.take_stacked(free[:, self.columns])
         # Supernodal in 2-D too: with about 10 conjugate-gradient steps per factorization, the faster
         # factorization outweighs simplicial LDL' solves being faster (woody-cage-2d 1.59 to 1.64 s against
         # 1.69 to 1.76 s, woody-points-2d 1.23 to 1.24 against 1.31 to 1.33, alternating).
-        self.factorization = factorize(sp.block_diag(subs, format="csr"), backend=self.backend,
+        self.factorization = factorize(A, backend=self.backend,
                                        natural_order=self.principal.rank is not None, mode="supernodal")
-        return int(sum(sub.shape[0] > 0 for sub in subs))
+        return int(np.unique(self.cols).size)
 
     def weigh(self, X: np.ndarray) -> np.ndarray:
         """Weigh the free entries by ``X (n, m)`` for :meth:`energy`; returns ``(n,)`` their row sums here.
@@ -99,23 +115,43 @@ class _ColumnBlocks:
         self.weights = np.maximum(X[self.rows, self.columns[self.cols]], PRECONDITIONER_FLOOR)
         return np.bincount(self.rows, weights=self.weights, minlength=self.n)
 
-    def inverse(self, R: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
-        """``(n, len(columns))``: ``H_jj^{-1}`` applied to ``R``'s columns (plus ``lam``), zero on fixed entries."""
-        b = np.take(R, self.rows * R.shape[1] + self.columns[self.cols])  # R[rows, columns[cols]], flat
-        if lam is not None:
-            b += lam[self.rows]
-        X = np.zeros((self.n, len(self.columns)))
-        np.put(X, self.rows * len(self.columns) + self.cols, self.factorization.solve(b))
-        return X
+    def start(self, F: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Row sums ``(n,)`` of ``blockdiag(H_jj^{-1}) F`` and of ``S lam``'s part here, with one solve.
 
-    def schur(self, lam: np.ndarray) -> np.ndarray:
-        """``(n,)``: ``sum_j E_j H_jj^{-1} E_j' lam`` over the group's columns."""
-        return np.bincount(self.rows, weights=self.factorization.solve(lam[self.rows], refine=0), minlength=self.n)
+        The primal iterate starts at the sum of the two solves.
+        """
+        B = np.stack([np.take(F, self.rows * F.shape[1] + self.columns[self.cols]), lam[self.rows]], axis=1)
+        Y = self.factorization.solve(B, refine=0)  # like the steps that follow, which it starts
+        self.Y = Y.sum(axis=1)
+        return (np.bincount(self.rows, weights=Y[:, 0], minlength=self.n),
+                np.bincount(self.rows, weights=Y[:, 1], minlength=self.n))
+
+    def schur(self, p: np.ndarray) -> np.ndarray:
+        """``(n,)``: ``sum_j E_j H_jj^{-1} E_j' p`` over the group's columns (the solve is kept for :meth:`advance`)."""
+        self.z = self.factorization.solve(p[self.rows], refine=0)
+        return np.bincount(self.rows, weights=self.z, minlength=self.n)
+
+    def advance(self, alpha: float) -> None:
+        """The multipliers moved by ``alpha`` times the last :meth:`schur` vector: move the primal iterate too."""
+        self.Y += alpha * self.z
+
+    def primal(self) -> np.ndarray:
+        """``(n, len(columns))``: this group's columns of the primal iterate, zero on fixed entries."""
+        X = np.zeros((self.n, len(self.columns)))
+        np.put(X, self.rows * len(self.columns) + self.cols, -self.Y)
+        return X
 
     def energy(self, v: np.ndarray) -> np.ndarray:
         """``(n,)``: ``sum_j E_j W_j H_jj W_j E_j' v`` over the group's columns, ``W_j`` the weights of :meth:`weigh`."""
         w = self.weights
         return np.bincount(self.rows, weights=w * (self.factorization.A @ (w * v[self.rows])), minlength=self.n)
+
+    def inverse_energy(self, D: np.ndarray) -> float:
+        """``sum_j d_j' H^{-1} d_j`` over the group's columns ``d_j`` of ``D (n, m)`` (the duality gap's term)."""
+        D = D[:, self.columns]
+        if not D.size:
+            return 0.0
+        return float(np.sum(D * self.H_factor.solve(D)))
 
 
 def _serve(conn, group: _ColumnBlocks) -> None:
@@ -135,12 +171,14 @@ class _SplitBlocks:
 
     Each call goes to every group at once, the forked ones first, so the
     groups work side by side; sums over columns are summed over the groups.
-    The workers are forked once, after ``principal`` exists, and live until
-    :meth:`close`.
+    At each :meth:`factor` the columns are dealt out afresh, by their free
+    entries (the supports change size as the solve goes on: on the hand the
+    groups dealt out once ended 17 % apart). The workers are forked once,
+    after ``principal`` and ``H_factor`` exist, and live until :meth:`close`.
     """
 
-    def __init__(self, principal: PrincipalBlocks, groups: list[np.ndarray], backend: str, n: int):
-        self.groups = [_ColumnBlocks(principal, g, backend, n) for g in groups]
+    def __init__(self, principal: PrincipalBlocks, H_factor, groups: list[np.ndarray], backend: str, n: int):
+        self.groups = [_ColumnBlocks(principal, H_factor, g, backend, n) for g in groups]
         self.m = sum(len(g) for g in groups)
         self.links, self.procs = [], []
         ctx = mp.get_context("fork")
@@ -151,10 +189,11 @@ class _SplitBlocks:
             self.links.append(here)
             self.procs.append(proc)
 
-    def _all(self, name: str, *args) -> list:
-        for link in self.links:
-            link.send((name, args))
-        out = [getattr(self.groups[0], name)(*args)]
+    def _each(self, name: str, args: list[tuple]) -> list:
+        """``group.name(*args[k])`` on every group ``k``, side by side; the results in group order."""
+        for link, a in zip(self.links, args[1:]):
+            link.send((name, a))
+        out = [getattr(self.groups[0], name)(*args[0])]
         for link in self.links:
             ok, value = link.recv()
             if not ok:
@@ -162,23 +201,40 @@ class _SplitBlocks:
             out.append(value)
         return out
 
+    def _all(self, name: str, *args) -> list:
+        return self._each(name, [args] * len(self.groups))
+
     def factor(self, free: np.ndarray) -> int:
-        return sum(self._all("factor", free))
+        groups = _column_groups(free.sum(axis=0), len(self.groups))
+        groups += [np.zeros(0, dtype=np.int64)] * (len(self.groups) - len(groups))
+        for group, columns in zip(self.groups, groups):
+            group.columns = columns  # this copy of a forked group must know its columns too
+        return sum(self._each("factor", [(free, columns) for columns in groups]))
 
     def weigh(self, X: np.ndarray) -> np.ndarray:
         return sum(self._all("weigh", X))
 
-    def schur(self, lam: np.ndarray) -> np.ndarray:
-        return sum(self._all("schur", lam))
+    def start(self, F: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        parts = self._all("start", F, lam)
+        return sum(p[0] for p in parts), sum(p[1] for p in parts)
+
+    def schur(self, p: np.ndarray) -> np.ndarray:
+        return sum(self._all("schur", p))
+
+    def advance(self, alpha: float) -> None:
+        self._all("advance", alpha)
+
+    def primal(self) -> np.ndarray:
+        X = np.empty((self.groups[0].n, self.m))
+        for group, part in zip(self.groups, self._all("primal")):
+            X[:, group.columns] = part
+        return X
 
     def energy(self, v: np.ndarray) -> np.ndarray:
         return sum(self._all("energy", v))
 
-    def inverse(self, R: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
-        X = np.empty((R.shape[0], self.m))
-        for group, part in zip(self.groups, self._all("inverse", R, lam)):
-            X[:, group.columns] = part
-        return X
+    def inverse_energy(self, D: np.ndarray) -> float:
+        return sum(self._all("inverse_energy", D))
 
     def __enter__(self) -> "_SplitBlocks":
         return self
@@ -216,22 +272,24 @@ def _column_groups(sizes: np.ndarray, workers: int) -> list[np.ndarray]:
 def _schur_solve(blocks: _SplitBlocks, F, X, lam0, rtol, maxiter):
     """PCG on ``S lam = r`` over the factored free blocks, preconditioned with the weights of ``X``.
 
-    Returns (lam, X, cg_iterations); see the module docstring.
+    Returns (lam, X, cg_iterations), ``X`` the primal iterate of ``lam``; see the module docstring.
+    Each iteration is one solve per group, and the start one more (``X`` is followed through the
+    iterations, :class:`_ColumnBlocks`).
     """
-    XF = blocks.inverse(F)  # blockdiag(H_jj^{-1}) F, zero on fixed entries
     Ri = 1.0 / blocks.weigh(X)  # each row's weights are divided by their sum
 
     def precond(r):
         return Ri * blocks.energy(Ri * r)
 
-    rhs = -1.0 - XF.sum(axis=1)
-    lam, it, _ = conjugate_gradients(blocks.schur, rhs, lam0, precond, rtol, maxiter, reduce=0.1)
-    X = -blocks.inverse(F, lam)
-    return lam, X, it
+    XF, S_lam0 = blocks.start(F, lam0)  # row sums of blockdiag(H_jj^{-1}) F and of S lam0
+    rhs = -1.0 - XF
+    lam, it, _ = conjugate_gradients(blocks.schur, rhs, lam0, precond, rtol, maxiter, reduce=0.1,
+                                     r0=rhs - S_lam0, on_update=blocks.advance)
+    return lam, blocks.primal(), it
 
 
-def coupled_duality_gap(H: sp.spmatrix, factor, F: np.ndarray, X: np.ndarray, lam: np.ndarray
-                        ) -> tuple[np.ndarray, float, float, np.ndarray]:
+def coupled_duality_gap(H: sp.spmatrix, inverse_energy: Callable[[np.ndarray], float], F: np.ndarray,
+                        X: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
     """Feasible point, its objective, a certified bound on its distance to the coupled optimum, and ``G``.
 
     As for the box problem (:meth:`~bbweights.solvers.box_qp.BoxQP.duality_gap`):
@@ -241,12 +299,13 @@ def coupled_duality_gap(H: sp.spmatrix, factor, F: np.ndarray, X: np.ndarray, la
     absorbed with one solve of ``H`` per column::
 
         d = sum_j (-1/2 x_j'H x_j + x_j'delta_j - 1/2 delta_j' H^-1 delta_j) - lam'1  <=  p*
+
+    ``inverse_energy(D)`` returns ``sum_j d_j' H^-1 d_j`` over the columns of ``D (n, m)``.
     """
     HX = H @ X
     G = HX + F + lam[:, None]
     delta = np.where((X <= 0) & (G >= 0), 0.0, G)
-    dual = (-0.5 * np.sum(X * HX) + np.sum(X * delta) - 0.5 * np.sum(delta * factor.solve(delta))
-            - lam.sum())
+    dual = -0.5 * np.sum(X * HX) + np.sum(X * delta) - 0.5 * inverse_energy(delta) - lam.sum()
     Xf = np.clip(X, 0.0, None)
     Xf /= Xf.sum(axis=1, keepdims=True)
     primal = float(quadratic_objective(H, F, Xf).sum())
@@ -329,7 +388,8 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     # Every row needs a free entry: keep the largest one.
     fixed[np.arange(n), np.argmax(X0, axis=1)] = False
     # The columns' free blocks, split over the cores (workers forked once, stopped at the end).
-    with _SplitBlocks(principal, _column_groups((~fixed).sum(axis=0), workers), linear_solver, n) as blocks:
+    with _SplitBlocks(principal, H_factor, _column_groups((~fixed).sum(axis=0), workers), linear_solver,
+                      n) as blocks:
         lam = np.zeros(n)
         nfac = 0
         seen, loose_seen = set(), set()
@@ -346,7 +406,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
             rtol = cg_rtol if tight else float(np.clip(cg_rtol_gap * gap, cg_rtol, cg_rtol_loose))
             lam, X, k = _schur_solve(blocks, F, X, lam, rtol, 10 * n)
             cg += k
-            _, primal, gap_abs, G = coupled_duality_gap(H, H_factor, F, X, lam)
+            _, primal, gap_abs, G = coupled_duality_gap(H, blocks.inverse_energy, F, X, lam)
             gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
             if gap <= gap_tol:
                 converged = True
