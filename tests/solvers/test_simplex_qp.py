@@ -66,7 +66,7 @@ def test_loose_inner_solves_reach_the_same_certified_optimum(seed):
     assert loose.cg_iterations[0] < tight.cg_iterations[0]
 
 
-@pytest.mark.parametrize("seed", [26, 31])
+@pytest.mark.parametrize("seed", [0, 26])
 def test_a_fixed_point_reached_through_loose_inner_solves_is_confirmed_tightly(monkeypatch, seed):
     # On these problems the zero set stops changing while the inner solves are still loose; that is
     # no answer yet: one more step with a tight inner solve (cg_rtol) confirms it.
@@ -82,9 +82,16 @@ def test_a_fixed_point_reached_through_loose_inner_solves_is_confirmed_tightly(m
     H = grid_biharmonic(12, 10, 1e-2)
     F = np.random.default_rng(seed).normal(size=(120, 4)) * 2
     r = solve_simplex_qp(H, F)
-    assert rtols[0] == 1e-2 and rtols[-1] == 1e-13  # loose first, confirmed tightly last
+    assert rtols[0] == 0.1 and rtols[-1] == 1e-13  # loose first, confirmed tightly last
     _, obj = clarabel_coupled(H, F)
     assert r.success and r.objective.sum() <= obj + 1e-7 * abs(obj)
+
+
+def test_a_row_left_without_a_positive_entry_goes_to_its_largest():
+    from bbweights.solvers.simplex_qp import _onto_simplex
+
+    X = np.array([[0.2, 0.6, -0.1], [-0.3, -0.1, -0.2], [0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(_onto_simplex(X), [[0.25, 0.75, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
 
 
 def test_column_groups_balance_the_free_entries():
@@ -155,8 +162,8 @@ def test_the_preconditioner_inverts_the_schur_complement_when_nothing_is_fixed()
 def test_weighing_the_preconditioner_by_the_iterate_saves_conjugate_gradient_iterations(monkeypatch):
     import bbweights.solvers.simplex_qp as simplex
 
-    H = grid_biharmonic(14, 12, 1e-2)
-    F = np.random.default_rng(6).normal(size=(168, 5)) * 2
+    H = grid_biharmonic(20, 18, 1e-2)
+    F = np.random.default_rng(6).normal(size=(360, 6)) * 2
     _, obj = clarabel_coupled(H, F)
     weighted = solve_simplex_qp(H, F, workers=1)
     monkeypatch.setattr(simplex, "PRECONDITIONER_FLOOR", 1.0)  # every weight 1: the row counts' scaling

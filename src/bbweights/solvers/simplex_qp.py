@@ -288,6 +288,18 @@ def _schur_solve(blocks: _SplitBlocks, F, X, lam0, rtol, maxiter):
     return lam, blocks.primal(), it
 
 
+def _onto_simplex(X: np.ndarray) -> np.ndarray:
+    """``X (n, m)`` clipped at zero, each row divided by its sum: a feasible point.
+
+    A row with no positive entry (possible after a loose inner solve) becomes
+    1 at its largest entry.
+    """
+    Xf = np.clip(X, 0.0, None)
+    empty = np.flatnonzero(~(Xf > 0).any(axis=1))
+    Xf[empty, np.argmax(X[empty], axis=1)] = 1.0
+    return Xf / Xf.sum(axis=1, keepdims=True)
+
+
 def coupled_duality_gap(H: sp.spmatrix, inverse_energy: Callable[[np.ndarray], float], F: np.ndarray,
                         X: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
     """Feasible point, its objective, a certified bound on its distance to the coupled optimum, and ``G``.
@@ -306,16 +318,15 @@ def coupled_duality_gap(H: sp.spmatrix, inverse_energy: Callable[[np.ndarray], f
     G = HX + F + lam[:, None]
     delta = np.where((X <= 0) & (G >= 0), 0.0, G)
     dual = -0.5 * np.sum(X * HX) + np.sum(X * delta) - 0.5 * inverse_energy(delta) - lam.sum()
-    Xf = np.clip(X, 0.0, None)
-    Xf /= Xf.sum(axis=1, keepdims=True)
+    Xf = _onto_simplex(X)
     primal = float(quadratic_objective(H, F, Xf).sum())
     return Xf, primal, max(primal - dual, 0.0), G
 
 
 def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 100,
                      tol_x: float = 1e-9, kkt_tol: float = 1e-8, gap_tol: float = 1e-7,
-                     offset: float = 0.0, cg_rtol: float = 1e-13, cg_rtol_loose: float = 1e-2,
-                     cg_rtol_gap: float = 0.1, linear_solver: str = "cholmod", workers: int | None = None,
+                     offset: float = 0.0, cg_rtol: float = 1e-13, cg_rtol_loose: float = 0.1,
+                     cg_rtol_gap: float = 1.0, linear_solver: str = "cholmod", workers: int | None = None,
                      progress: Progress | None = None) -> QPResult:
     """Solve the coupled partition-of-unity QP (see module docstring).
 
@@ -345,11 +356,13 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         set: the inner solves stop at ``cg_rtol_gap`` times the last relative
         gap, clipped to ``[cg_rtol, cg_rtol_loose]``, and at a tenth of the
         warm start's residual at least; a fixed point of the sets reached so
-        is confirmed with solves to ``cg_rtol``. Measured (one process, the
-        same run): woody-points-2d 2.7 to 2.8 s instead of 4.2 to 4.4 s with
-        the previous schedule (1e-3 times the gap, at most 1e-6), 593 CG
-        iterations instead of 1,549; woody-cage-2d 3.1 instead of 4.2 s;
-        woody-skeleton-2d 1.8 instead of 1.9 to 2.0 s.
+        is confirmed with solves to ``cg_rtol``. Steps and CG iterations
+        against the previous defaults (``1e-2``, ``0.1``): hand-skeleton-3d
+        19 and 114 against 20 and 197 (6.4 against 8.2 s), bbbunny-tetgen-3d
+        30 and 306 against 30 and 450, woody-points-2d 19 and 55 against 20
+        and 73, woody-skeleton-2d 19 and 67 against 19 and 105,
+        woody-cage-2d 16 and 56 against 17 and 84. Looser still (``3.0``
+        times the gap) saved CG iterations but cost bbbunny a step.
     linear_solver : str
         Factorization backend (:mod:`bbweights.solvers.linalg`). A group's
         free blocks form one block-diagonal factorization, so each
@@ -439,8 +452,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
                 loose_seen.add(key)
             fixed = new_fixed
     violation = float(max(np.max(-X, initial=0.0), np.abs(X.sum(axis=1) - 1).max(initial=0.0)))
-    X = np.clip(X, 0.0, None)
-    X /= X.sum(axis=1, keepdims=True)
+    X = _onto_simplex(X)
     kkt = box_kkt_residual(H, F, X, 0.0, np.inf, multiplier_offset=np.repeat(lam[:, None], m, axis=1))
     ok = converged and (gap <= gap_tol or bool(np.all(kkt <= kkt_tol)))
     status = QPStatus.SOLVED if ok else QPStatus.MAX_ITERATIONS
