@@ -4,6 +4,8 @@ Each side runs as a whole process, as a user would run it:
   ours:   bbw weights MESH --handles RIG --raw -o W.dmat --json R.json --volume DOMAIN.mesh
   libigl: a Python process that loads the same mesh (the tet mesh ours produced, for a surface that needs
           tetrahedralizing) and the same boundary conditions, and runs igl.bbw with default settings.
+Both processes run with Python's default of caching bytecode (an environment that turns it off,
+PYTHONDONTWRITEBYTECODE, would have ours compile its modules afresh at every start, about 0.1 s).
 Both sides solve the identical problem (libigl's own igl.boundary_conditions differs from ours only at
 joints that the mesh misses by a rounding error; see the README), and both weight sets are scored with
 the same energy matrix.
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -43,9 +46,12 @@ np.save(out, W)
 """
 
 
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def run(cmd: list[str]) -> float:
     t = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV)
     return time.perf_counter() - t
 
 

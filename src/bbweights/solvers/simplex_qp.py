@@ -151,7 +151,9 @@ class _ColumnBlocks:
         D = D[:, self.columns]
         if not D.size:
             return 0.0
-        return float(np.sum(D * self.H_factor.solve(D)))
+        # Unrefined, as in BoxQP's gap: the factor's error changes the term by about 1e-6 of itself
+        # (cond(H) times the rounding), and the term is a part of the gap.
+        return float(np.sum(D * self.H_factor.solve(D, refine=0)))
 
 
 def _serve(conn, group: _ColumnBlocks) -> None:
