@@ -144,6 +144,25 @@ def test_a_failing_worker_raises_in_the_caller(monkeypatch):
         solve_simplex_qp(H, F, workers=2)
 
 
+def test_a_group_left_without_columns_when_they_are_dealt_out_again_adds_nothing():
+    from bbweights.solvers.linalg import PrincipalBlocks, factorize
+    from bbweights.solvers.simplex_qp import _SplitBlocks
+
+    H = sp.csr_matrix(grid_biharmonic(8, 7, 1e-2))
+    n = H.shape[0]
+    free = np.zeros((n, 3), dtype=bool)
+    free[:, 0] = True  # columns 1 and 2 have no free entry: dealt out to two groups, the third gets none
+    r = np.random.default_rng(9).normal(size=n)
+    with _SplitBlocks(PrincipalBlocks(H, None), factorize(H), [np.array([j]) for j in range(3)], "cholmod",
+                      n) as blocks:
+        assert blocks.factor(free) == 1
+        assert sorted(len(g.columns) for g in blocks.groups) == [0, 1, 2]
+        np.testing.assert_allclose(blocks.schur(r), np.linalg.solve(H.toarray(), r), rtol=1e-8)
+        D = np.random.default_rng(10).normal(size=(n, 3))
+        expected = sum(D[:, j] @ np.linalg.solve(H.toarray(), D[:, j]) for j in range(3))
+        np.testing.assert_allclose(blocks.inverse_energy(D), expected, rtol=1e-8)
+
+
 def test_the_preconditioner_inverts_the_schur_complement_when_nothing_is_fixed():
     from bbweights.solvers.linalg import PrincipalBlocks
     from bbweights.solvers.simplex_qp import _SplitBlocks

@@ -393,8 +393,9 @@ class PrincipalBlocks:
 
         Block ``c`` is :meth:`take` of ``masks[:, c]``; row ``s`` of ``B`` is
         row ``rows[s]`` of ``A`` in block ``cols[s]``. The blocks' arrays are
-        joined as they are (sorted, canonical), which on the hand's coupled
-        solve takes a tenth of the time of ``scipy.sparse.block_diag``.
+        joined as they are (sorted, canonical): on the hand's coupled solve
+        about half the time of ``scipy.sparse.block_diag``, which converts
+        them to triplets and sorts them again.
         """
         taken = [self.take(masks[:, c]) for c in range(masks.shape[1])]
         if not taken:
