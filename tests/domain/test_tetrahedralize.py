@@ -38,13 +38,17 @@ def _enclosed_volume(V, F):
     return float(np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum() / 6)
 
 
-def test_winding_number_against_libigl():
+def test_winding_number_against_libigl(monkeypatch):
+    import bbweights.domain.inside as inside_module
+
     X = np.random.default_rng(1).uniform(-0.5, 2.5, (300, 3))
     w = winding_number(BOX_V, BOX_F, X)
     np.testing.assert_allclose(w, igl.winding_number(BOX_V, BOX_F, X), atol=1e-10)
     inside = np.all((X > 0) & (X < [2, 1, 1]), axis=1)
     np.testing.assert_array_equal(np.abs(w) > 0.5, inside)
     np.testing.assert_allclose(winding_number(BOX_V, BOX_F[:, ::-1], X), -w, atol=1e-12)
+    monkeypatch.setattr(inside_module, "_CHUNK_ENTRIES", 100)  # 8 points per chunk, the last one short
+    np.testing.assert_allclose(winding_number(BOX_V, BOX_F, X), w, atol=1e-14)
 
 
 def test_box_with_point_handle_bone_and_cage():
