@@ -9,8 +9,9 @@ import numpy as np
 
 from ..errors import InputError
 
-# Bound the (points x boundary elements) work arrays to about this many entries (small enough to stay
-# in cache: 3-D winding numbers 4.7 times faster than with 2,000,000).
+# Bound the (points x boundary elements) work arrays to about this many entries, few enough to stay in
+# cache: winding numbers took 0.10 s instead of 0.18 s (3-D) and 0.22 to 0.25 s instead of 0.34 to 0.37 s
+# (2-D) than with 2,000,000.
 _CHUNK_ENTRIES = 100_000
 
 
