@@ -133,7 +133,7 @@ def test_a_failing_worker_raises_in_the_caller(monkeypatch):
 
     real = simplex._ColumnBlocks.factor
 
-    def failing(self, free, columns=None):
+    def failing(self, free, columns):
         if 0 not in columns:  # the forked worker's group
             raise SolverError("factorization failed in the worker")
         return real(self, free, columns)

@@ -92,13 +92,9 @@ class _ColumnBlocks:
         self.principal, self.H_factor, self.backend, self.n = principal, H_factor, backend, n
         self.columns = np.asarray(columns)
 
-    def factor(self, free: np.ndarray, columns: np.ndarray | None = None) -> int:
-        """Factor the blocks of ``free (n, m)``'s columns of this group (now ``columns``, when given).
-
-        Returns how many blocks are non-empty.
-        """
-        if columns is not None:
-            self.columns = np.asarray(columns)
+    def factor(self, free: np.ndarray, columns: np.ndarray) -> int:
+        """Factor the blocks of ``free (n, m)``'s ``columns``, now this group's; returns how many are non-empty."""
+        self.columns = np.asarray(columns)
         self.rows, self.cols, A = self.principal.take_stacked(free[:, self.columns])
         # Supernodal in 2-D too: with about 10 conjugate-gradient steps per factorization, the faster
         # factorization outweighs simplicial LDL' solves being faster (woody-cage-2d 1.59 to 1.64 s against
