@@ -238,6 +238,27 @@ def test_blocks_that_factor_cheaply_are_factored_instead_of_solved_by_cg():
         assert r.success and np.all(r.duality_gap <= BoxQPOptions().gap_tol)
 
 
+def test_a_block_takes_the_route_its_operation_count_says_whichever_is_tried_first():
+    from bbweights.solvers import cholmod
+
+    if not cholmod.available():
+        pytest.skip("the operation count needs CHOLMOD called directly")
+    P = cube_bbw_problem()
+    q = BoxQP(P.H, BoxQPOptions(workers=1), laplacian=P.laplacian)
+    q._full_factor()
+    n = q.n
+    idx, A = q._blocks.take(np.ones(n, dtype=bool))
+    flops = cholmod.Factor(A, np.arange(len(idx)), simplicial=False).flops
+    rhs = -P.F[idx, 0]
+    exact = np.linalg.solve(A.toarray(), rhs)
+    for threshold, cg_expected in ((flops / 100, True), (flops * 100, False)):
+        q.options = BoxQPOptions(workers=1, pcg_min_rows=0, pcg_min_flops=threshold, pcg_rtol_loose=1e-11)
+        for by_cg in (False, True):
+            x, nfac, cg, loose, took_cg = q._solve_block(idx, A, rhs, np.zeros(len(idx)), 1e-11, by_cg)
+            assert took_cg == cg_expected and (cg > 0) == cg_expected and nfac == 1 and not loose
+            np.testing.assert_allclose(x, exact, rtol=1e-7, atol=1e-9 * np.abs(exact).max())
+
+
 def test_laplacian_splitting_of_the_wrong_shape_is_refused():
     from bbweights.errors import InputError
 
@@ -312,11 +333,11 @@ def test_stalled_loose_solves_are_confirmed_exactly(monkeypatch):
     real = q._pcg
     loose = []
 
-    def stalled(idx, A, rhs, guess, rtol=None):
+    def stalled(idx, A, rhs, guess, rtol=None, **kw):
         if rtol is not None and rtol > o.pcg_rtol:
             loose.append(rtol)
             return guess.copy(), 0
-        return real(idx, A, rhs, guess, rtol)
+        return real(idx, A, rhs, guess, rtol, **kw)
     monkeypatch.setattr(q, "_pcg", stalled)
     r = q.solve(P.F, offset=P.fixed_energy)
     assert loose and r.success and not r.fallbacks.any()

@@ -114,7 +114,7 @@ def test_unsorted_rows_and_duplicate_entries_are_read_as_scipy_reads_them():
         np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-8)
 
 
-def test_a_factorization_below_the_asked_operation_count_is_declined():
+def test_a_factorization_outside_the_asked_operation_counts_is_declined():
     A = wide_spd_block()
     f = direct.Factor(A, None, simplicial=False)
     assert f.flops > 0
@@ -127,12 +127,18 @@ def test_a_factorization_below_the_asked_operation_count_is_declined():
         direct.Factor(A, None, simplicial=False, min_flops=2 * f.flops)
     assert declined.value.flops == f.flops and common.memory_inuse == before  # nothing kept
     assert factorize(A, min_flops=2 * f.flops) is None
-    g = factorize(A, min_flops=0.5 * f.flops, refine=0)
+    with pytest.raises(direct.Declined) as declined:  # at least max_flops: declined as too costly
+        direct.Factor(A, None, simplicial=False, max_flops=f.flops)
+    assert declined.value.flops == f.flops and common.memory_inuse == before
+    assert factorize(A, max_flops=0.5 * f.flops) is None
     b = np.ones(A.shape[0])
-    np.testing.assert_allclose(g.solve(b), np.linalg.solve(A.toarray(), b), rtol=1e-8)
+    for g in (factorize(A, min_flops=0.5 * f.flops, refine=0), factorize(A, max_flops=2 * f.flops, refine=0),
+              factorize(A, min_flops=0.5 * f.flops, max_flops=2 * f.flops, refine=0)):
+        np.testing.assert_allclose(g.solve(b), np.linalg.solve(A.toarray(), b), rtol=1e-8)
 
 
 def test_the_cvxopt_path_factors_whatever_the_operation_count(monkeypatch):
-    monkeypatch.setattr(direct, "available", lambda: False)  # no count there: min_flops is ignored
+    monkeypatch.setattr(direct, "available", lambda: False)  # no count there: the bounds are ignored
     A = wide_spd_block()
     assert factorize(A, min_flops=1e300) is not None
+    assert factorize(A, max_flops=0.0) is not None

@@ -81,10 +81,10 @@ tolerance tied to the column's last duality gap (``pcg_rtol_gap``, between
 sets reached through such a loose solve is confirmed by solves to
 ``pcg_rtol`` before the column stops or falls back. On the limb at 52,458
 vertices (two workers) that took 80 s instead of 119 s: 2,926 CG iterations
-instead of 8,754, for 430 steps instead of 428. With it the blocks pay from
-4,000 rows (``pcg_min_rows``): the bunny's 12 columns in 11.5 to 12.2 s
-instead of 17.4 s (one worker). Blocks take that route when the caller passes
-the splitting (``laplacian``), as ``bbw`` does.
+instead of 8,754, for 430 steps instead of 428. Which blocks pay is told by
+the operations their factorization would take (``pcg_min_flops``), not by
+their size. Blocks take that route when the caller passes the splitting
+(``laplacian``), as ``bbw`` does.
 
 Where the certified gap is loose: late in a column it is about ten times the
 true distance to the optimum (the hand's widest column: 1.1e-5 against
@@ -113,6 +113,11 @@ Progress = Callable[[int, int, str], None]
 # on it. On a 50,000-vertex 2-D column, Clarabel's answer then needs 1 active-set step; snapped at 1e-8,
 # 19; unsnapped (an empty active set), more than 100.
 FALLBACK_SNAP = 1e-6
+
+# CHOLMOD counts 4 to 12 times, mostly 6 to 10 times, the operations for a biharmonic free block H_FF as
+# for its Laplacian block L_FF (blocks of 1,700 to 7,000 rows of the hand, bbbunny, the bunny and the
+# 11,000-vertex limb): L_FF's count, at hand where the conjugate gradients run, stands in for H_FF's there.
+LAPLACIAN_FLOPS_RATIO = 8.0
 
 @dataclass(frozen=True)
 class BoxQPOptions:
@@ -148,34 +153,31 @@ class BoxQPOptions:
     pcg_min_rows : int
         Where :class:`BoxQP` is given a Laplacian splitting, free blocks with
         at least this many rows and more than ``SIMPLICIAL_MAX_ROW_NNZ``
-        non-zeros per row (3-D) are solved by conjugate gradients instead of
-        a factorization (see :class:`BoxQP`). Measured on the 30-bone limb at
-        20,000 vertices: 0.21 s against 0.76 s for a block of 11,672 rows,
-        0.23 against 0.36 s for 9,575 rows; on three hand columns (blocks up
-        to 4,759 rows) 3.36 s against 3.10 s with every block solved so.
-        With OpenBLAS on AVX-512 kernels, at 52,458 vertices from a cold
-        start: 0.11 to 0.17 s against 0.14 to 0.21 s at 6,030 to 8,863
-        rows, 0.31 to 0.79 s against 0.37 to 0.90 s at 11,567 to 26,339.
-        Solved to ``pcg_rtol`` at every step, the bunny's 12 columns took
-        20.0 to 21.6 s from 4,000 rows against 16.7 to 17.5 s from 8,000;
-        with the loose early solves (``pcg_rtol_loose``), measured in the
-        same run with one worker (two runs each): bunny 11.5 to 12.2 s from
-        4,000 rows, 10.8 to 11.2 s from 3,000, 17.4 s from 8,000; the hand
-        5.2 s from 4,000, 5.3 s from 3,000, 5.2 to 5.5 s from 8,000;
-        bbbunny 7.5 to 8.0 s from 4,000 as from 5,000 (no block that
-        large), but 8.4 to 8.5 s from 3,000.
+        non-zeros per row (3-D) may be solved by conjugate gradients instead
+        of a factorization (see :class:`BoxQP` and ``pcg_min_flops``).
+        Earlier measurements by rows alone: on the 30-bone limb at 20,000
+        vertices 0.21 s against 0.76 s for a block of 11,672 rows, 0.23
+        against 0.36 s for 9,575 rows; at 52,458 vertices (OpenBLAS on
+        AVX-512 kernels, from a cold start) 0.11 to 0.17 s against 0.14 to
+        0.21 s at 6,030 to 8,863 rows, 0.31 to 0.79 s against 0.37 to 0.90 s
+        at 11,567 to 26,339.
     pcg_min_flops : float
-        Of those blocks, the ones whose Laplacian block ``L_FF`` takes fewer
-        operations than this to factor (CHOLMOD's analysis count, where
-        CHOLMOD is called directly: ``min_flops`` of :func:`~.linalg.factorize`)
-        are factored after all. Blocks of the same size differ fourfold in this
-        count with their shape, and the factorization's time follows it,
-        while the conjugate gradients' cost does not (one worker, blocks of
-        3,500 to 4,500 rows, mean times: bbbunny ``L_FF`` 8e6 operations,
-        factored 17.6 ms against 28.1 ms by CG; the hand 1.2e7, 23.0 against
-        23.5 ms; the bunny 2.7e7, 32.5 against 28.0 ms; from 4,500 rows the
-        bunny's 4.7e7 to 7.9e7, 47 to 83 ms against 40 to 62 ms). The count
-        of ``H_FF``'s factorization is about ten times ``L_FF``'s.
+        Of those blocks, the ones whose factorization CHOLMOD counts at least
+        this many operations (its analysis, where CHOLMOD is called directly;
+        elsewhere there is no count and every block is factored) go to
+        conjugate gradients. The factorization's time follows this count,
+        which differs tenfold between blocks of the same size with their
+        shape, while CG's does not. Measured per block (one worker; factored against CG): the hand
+        at 1.0e8 operations 11.3 against 14.8 ms, at 1.5e8 16.9 against
+        17.5 ms and 16.8 against 15.8 ms; bbbunny (all below 9e7) 7 to 12
+        against 11 to 25 ms; the bunny at 1.9e8 15.4 against 11.2 ms, at
+        4e8 to 9e8 24 to 48 against 17 to 34 ms; the 10-bone limb at 11,258
+        vertices from 1.7e8 operations (2,900 rows) 11.3 against 8.3 ms. With
+        it, against the row threshold of 4,000 that it replaced (two
+        workers, two runs each): bbbunny 1.70 and 1.72 s against 1.90 and
+        1.91 s, the bunny 3.37 and 3.41 against 3.44 and 3.66 s, the limb
+        1.32 and 1.35 against 1.34 and 1.37 s, the hand 1.34 and 1.39
+        against 1.37 and 1.40 s.
     pcg_rtol : float
         Relative residual at which those conjugate gradients stop near the
         optimum (a factor with one refinement step reaches about 1e-12 on
@@ -209,8 +211,8 @@ class BoxQPOptions:
     fallback: str | None = "clarabel"
     linear_solver: str = "cholmod"
     workers: int | None = None
-    pcg_min_rows: int = 4000
-    pcg_min_flops: float = 1e7
+    pcg_min_rows: int = 2000
+    pcg_min_flops: float = 1.6e8
     pcg_rtol: float = 1e-11
     pcg_rtol_loose: float = 1e-2
     pcg_rtol_gap: float = 0.1
@@ -242,7 +244,7 @@ class BoxQP:
         difference being a term of the block's boundary ring, and two
         solves with ``L_FF``, whose factor holds about a third of the
         entries of ``H_FF``'s, precondition conjugate gradients on large 3-D
-        blocks (``pcg_min_rows``): 23 to 33 iterations reach 1e-11.
+        blocks (``pcg_min_flops``): 23 to 33 iterations reach 1e-11.
 
     Examples
     --------
@@ -332,26 +334,37 @@ class BoxQP:
         # the second solve and product changes no step on the shared cases.
         return self._full_factor().solve(b, refine=0)
 
-    def _solve_block(self, idx, A, rhs, guess, rtol):
-        """``A x = rhs`` on the free block ``A = H[idx][:, idx]``: (x, factorizations, CG iterations, loose).
+    def _solve_block(self, idx, A, rhs, guess, rtol, by_cg=False):
+        """``A x = rhs`` on the free block ``A = H[idx][:, idx]``: (x, factorizations, CG iterations, loose, by CG).
 
-        Large 3-D blocks with a Laplacian splitting go to :meth:`_pcg` (see
-        ``pcg_min_rows``), solved to ``rtol``; ``loose`` says whether that
-        was looser than ``pcg_rtol``. The rest, and blocks where the
-        conjugate gradients do not converge, are factored (exactly).
+        Large 3-D blocks with a Laplacian splitting whose factorization would
+        cost at least ``pcg_min_flops`` go to :meth:`_pcg`, solved to
+        ``rtol``; ``loose`` says whether that was looser than ``pcg_rtol``.
+        The rest, and blocks where the conjugate gradients do not converge,
+        are factored (exactly). The count comes from the analysis of the
+        route tried first, ``by_cg`` (the column's last choice: its blocks
+        change little from step to step): ``L_FF``'s, which CG needs, or
+        ``A``'s, which the factorization needs; the other analysis is paid
+        only where the choice changes.
         """
         o = self.options
         cg = 0
-        if (self._laplacian is not None and len(idx) >= o.pcg_min_rows
-                and A.nnz > SIMPLICIAL_MAX_ROW_NNZ * len(idx)):
-            x, cg = self._pcg(idx, A, rhs, guess, rtol)
+        candidate = (self._laplacian is not None and len(idx) >= o.pcg_min_rows
+                     and A.nnz > SIMPLICIAL_MAX_ROW_NNZ * len(idx))
+        if candidate and by_cg:
+            x, cg = self._pcg(idx, A, rhs, guess, rtol, min_flops=o.pcg_min_flops / LAPLACIAN_FLOPS_RATIO)
             if x is not None:
-                return x, 1, cg, rtol > o.pcg_rtol
+                return x, 1, cg, rtol > o.pcg_rtol, True
         # Supernodal even for sparse 2-D blocks: each is factored once and solved once. Refinement
         # changes no step on the shared cases (the certified gap sees any error that matters).
-        x = factorize(A, backend=o.linear_solver, natural_order=self._blocks.rank is not None,
-                      mode="supernodal", refine=0).solve(rhs)
-        return x, 1 + (cg > 0), cg, False
+        kw = dict(backend=o.linear_solver, natural_order=self._blocks.rank is not None, mode="supernodal", refine=0)
+        factor = factorize(A, **kw, max_flops=o.pcg_min_flops if candidate and not by_cg else None)
+        if factor is None:  # the analysis counted at least pcg_min_flops
+            x, cg = self._pcg(idx, A, rhs, guess, rtol)
+            if x is not None:
+                return x, 1, cg, rtol > o.pcg_rtol, True
+            factor = factorize(A, **kw)
+        return factor.solve(rhs), 1 + (cg > 0), cg, False, False
 
     def _laplacian_order(self) -> PrincipalBlocks:
         """``L``'s blocks in one nested-dissection order of the whole ``L`` (made once).
@@ -368,21 +381,20 @@ class BoxQP:
             self._laplacian_blocks = PrincipalBlocks(L, rank)
         return self._laplacian_blocks
 
-    def _pcg(self, idx, A, rhs, guess, rtol):
+    def _pcg(self, idx, A, rhs, guess, rtol, min_flops=None):
         """Conjugate gradients to ``rtol`` on ``A x = rhs``: (x or None, iterations).
 
         Preconditioned by ``(L_FF M_F^-1 L_FF)^-1``; None when ``L_FF`` does
-        not factor, factors cheaply enough for ``A`` to be factored instead
-        (``pcg_min_flops``), or the iterations run out.
+        not factor, counts fewer than ``min_flops`` operations to factor
+        (then ``A`` factors cheaply enough), or the iterations run out.
         """
         o = self.options
         m = self._laplacian[1]
         mask = np.zeros(self.n, dtype=bool)
         mask[idx] = True
         idx_l, L_FF = self._laplacian_order().take(mask)
-        try:  # a block whose L_FF factors this cheaply factors faster than CG solves it (pcg_min_flops)
-            fL = factorize(L_FF, backend=o.linear_solver, natural_order=True, mode="supernodal",
-                           min_flops=o.pcg_min_flops)
+        try:
+            fL = factorize(L_FF, backend=o.linear_solver, natural_order=True, mode="supernodal", min_flops=min_flops)
         except SolverError:
             return None, 0
         if fL is None:
@@ -419,6 +431,7 @@ class BoxQP:
             probe = (s, float(delta @ s))
             return max(partial + 0.5 * probe[1], 0.0) / scale
         tight = False  # every solve to pcg_rtol from now on: the sets met a fixed point or a repeat
+        by_cg = False  # the route of the last large block (_solve_block)
         for it in range(1, o.max_iter + 1):
             loose_step = False
             free = ~(at_lo | at_hi)
@@ -428,7 +441,7 @@ class BoxQP:
                 rhs = -(f[idx] + (H @ x)[idx])  # x is zero on the free entries here
                 # Far from the optimum a step needs only the next guess of the sets, not an exact solve.
                 rtol = o.pcg_rtol if tight else float(np.clip(o.pcg_rtol_gap * gap, o.pcg_rtol, o.pcg_rtol_loose))
-                x[idx], k_fac, k_cg, loose_step = self._solve_block(idx, A, rhs, x_prev[idx], rtol)
+                x[idx], k_fac, k_cg, loose_step, by_cg = self._solve_block(idx, A, rhs, x_prev[idx], rtol, by_cg)
                 nfac += k_fac
                 cg += k_cg
             x_prev = x
@@ -491,11 +504,10 @@ class BoxQP:
         """Yield ``(j, column result)`` for every column, in worker processes when that pays."""
         m = F.shape[1]
         workers = column_workers(self.options.workers, m, self.H.nnz * m)
-        if workers > 1:  # the duality gap's factor (and the Laplacian's order), computed once for all workers
+        # The duality gap's factor, computed once for all workers. The Laplacian's order is left to the
+        # workers that need it: each makes its own, side by side, and none where no block takes CG.
+        if workers > 1:
             self._full_factor()
-            if (self._laplacian is not None and self.n >= self.options.pcg_min_rows
-                    and self.H.nnz > SIMPLICIAL_MAX_ROW_NNZ * self.n):  # blocks may take conjugate gradients
-                self._laplacian_order()
         # Widest starting support first: those columns have the largest free blocks and take longest.
         order = np.argsort(-(X0 > 1e-6).sum(axis=0), kind="stable")
         yield from map_columns(lambda j: self._column(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j]),

@@ -166,7 +166,7 @@ def _common() -> tuple[ctypes.Array, _Common]:
 
 
 class Declined(Exception):
-    """A factorization not made: its analysis counted fewer operations (``flops``) than asked for."""
+    """A factorization not made: its analysis counted operations (``flops``) outside the range asked for."""
 
     def __init__(self, flops: float):
         super().__init__(f"{flops:.3g} operations")
@@ -185,9 +185,10 @@ class Factor:
         The fill-reducing order to use, None to let CHOLMOD choose (AMD).
     simplicial : bool
         LDL' (simplicial) instead of LL' (supernodal).
-    min_flops : float or None
+    min_flops, max_flops : float or None
         Raise :class:`Declined` instead of factoring when the analysis counts
-        fewer operations than this (a cheaper method is at hand for such).
+        fewer than ``min_flops`` operations, or at least ``max_flops`` (a
+        cheaper method is at hand for such).
 
     Attributes
     ----------
@@ -202,7 +203,8 @@ class Factor:
         for LDL') or CHOLMOD fails. Call :func:`available` first.
     """
 
-    def __init__(self, A, order: np.ndarray | None, simplicial: bool, min_flops: float | None = None):
+    def __init__(self, A, order: np.ndarray | None, simplicial: bool, min_flops: float | None = None,
+                 max_flops: float | None = None):
         self._ptr = None
         self.n = n = A.shape[0]
         if not A.has_canonical_format:  # CHOLMOD would not sum duplicate entries
@@ -229,7 +231,8 @@ class Factor:
                 self._free()
                 raise SolverError(f"CHOLMOD's analysis failed (status {c.status})")
             self.flops = float(c.fl)
-            if min_flops is not None and self.flops < min_flops:
+            if ((min_flops is not None and self.flops < min_flops)
+                    or (max_flops is not None and self.flops >= max_flops)):
                 self._free()
                 raise Declined(self.flops)
             _lib.cholmod_l_factorize(ctypes.byref(S), ptr, buf)

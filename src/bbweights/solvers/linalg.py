@@ -203,10 +203,11 @@ class Factorization:
         Solvers that factor once and solve many times keep the default; the
         box solver, which factors at every step and solves once, asks for
         "supernodal" (woody's 2-D free blocks: 1.7 times faster to factor).
-    min_flops : float or None
+    min_flops, max_flops : float or None
         Where CHOLMOD is called directly, raise :class:`.cholmod.Declined`
         instead of factoring when the analysis counts fewer operations than
-        this (:func:`factorize` returns None then); ignored elsewhere.
+        ``min_flops`` or at least ``max_flops`` (:func:`factorize` returns
+        None then); ignored elsewhere.
 
     Raises
     ------
@@ -215,7 +216,7 @@ class Factorization:
     """
 
     def __init__(self, A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural_order: bool = False,
-                 mode: str | None = None, min_flops: float | None = None):
+                 mode: str | None = None, min_flops: float | None = None, max_flops: float | None = None):
         if backend not in BACKENDS:
             raise SolverError(f"linear-algebra backend must be one of {BACKENDS}, got {backend!r}")
         self.A = sp.csr_matrix(A)
@@ -241,7 +242,7 @@ class Factorization:
             elif self.n >= NESTED_DISSECTION_MIN_ROWS and self.A.nnz > NESTED_DISSECTION_MIN_ROW_NNZ * self.n:
                 order = nested_dissection(self.A)
             simplicial = self.mode == "simplicial"
-            self._cholmod = (direct.Factor(self.A, order, simplicial, min_flops=min_flops) if direct.available()
+            self._cholmod = (direct.Factor(self.A, order, simplicial, min_flops, max_flops) if direct.available()
                              else _cholmod_factor(self.A, order, simplicial))
         else:
             try:
@@ -414,13 +415,15 @@ class PrincipalBlocks:
 
 
 def factorize(A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural_order: bool = False,
-              mode: str | None = None, min_flops: float | None = None) -> Factorization | None:
+              mode: str | None = None, min_flops: float | None = None,
+              max_flops: float | None = None) -> Factorization | None:
     """Factorize a sparse SPD matrix; see :class:`Factorization`.
 
-    None where ``min_flops`` declined the factorization (a cheaper method is at hand for such matrices).
+    None where ``min_flops`` or ``max_flops`` declined the factorization (a cheaper method is at hand for such
+    matrices).
     """
     try:
         return Factorization(A, backend=backend, refine=refine, natural_order=natural_order, mode=mode,
-                             min_flops=min_flops)
+                             min_flops=min_flops, max_flops=max_flops)
     except direct.Declined:
         return None
