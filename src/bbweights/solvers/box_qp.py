@@ -322,7 +322,8 @@ class BoxQP:
         moved = xc != x
         if moved.any():
             dx = xc - x
-            primal = 0.5 * (xHx + 2 * dx @ (g - f) + dx @ (self.H @ dx)) + f @ xc
+            m = np.flatnonzero(moved)  # few entries: dx'H dx from their rows of H alone
+            primal = 0.5 * (xHx + 2 * dx @ (g - f) + dx[m] @ (self.H[m] @ dx)) + f @ xc
         else:
             primal = 0.5 * xHx + f @ xc
         dual_rest = (-0.5 * xHx + x @ delta + lam[np.isfinite(lo)] @ lo[np.isfinite(lo)]
@@ -438,7 +439,9 @@ class BoxQP:
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
             if free.any():
                 idx, A = self._blocks.take(free)
-                rhs = -(f[idx] + (H @ x)[idx])  # x is zero on the free entries here
+                # x is zero on the free entries here, and on most fixed ones (weights held at 0): the
+                # product then takes only the rows of the block, and nothing where x is all zero.
+                rhs = -f[idx] if not x.any() else -(f[idx] + H[idx] @ x)
                 # Far from the optimum a step needs only the next guess of the sets, not an exact solve.
                 rtol = o.pcg_rtol if tight else float(np.clip(o.pcg_rtol_gap * gap, o.pcg_rtol, o.pcg_rtol_loose))
                 x[idx], k_fac, k_cg, loose_step, by_cg = self._solve_block(idx, A, rhs, x_prev[idx], rtol, by_cg)
