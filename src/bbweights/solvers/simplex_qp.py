@@ -321,7 +321,7 @@ def coupled_duality_gap(H: sp.spmatrix, inverse_energy: Callable[[np.ndarray], f
     return Xf, primal, max(primal - dual, 0.0), G
 
 
-def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 100,
+def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 300,
                      tol_x: float = 1e-9, kkt_tol: float = 1e-8, gap_tol: float = 1e-7,
                      offset: float = 0.0, cg_rtol: float = 1e-13, cg_rtol_loose: float = 0.1,
                      cg_rtol_gap: float = 1.0, linear_solver: str = "cholmod", workers: int | None = None,
@@ -338,7 +338,11 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         Warm start; its zero (or negative) entries are the initial fixed set.
         None starts from the per-column unconstrained solutions, normalized.
     max_iter : int
-        Active-set iterations before giving up.
+        Active-set iterations before giving up. The count grows with the
+        resolution (the supports grow by about two rings per step): 16 to 30
+        on the shared cases, 59 at 20,034 2-D vertices of the scaling
+        benchmark's character, more than 100 at
+        99,796 (the cap before; 147 s with this one).
     tol_x, kkt_tol : float
         Set-test tolerance (in units of x) and the scale-free KKT residual
         that a fixed point of the active sets must reach.
