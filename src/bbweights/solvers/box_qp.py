@@ -167,17 +167,17 @@ class BoxQPOptions:
         elsewhere there is no count and every block is factored) go to
         conjugate gradients. The factorization's time follows this count,
         which differs tenfold between blocks of the same size with their
-        shape, while CG's does not. Measured per block (one worker; factored against CG): the hand
-        at 1.0e8 operations 11.3 against 14.8 ms, at 1.5e8 16.9 against
-        17.5 ms and 16.8 against 15.8 ms; bbbunny (all below 9e7) 7 to 12
-        against 11 to 25 ms; the bunny at 1.9e8 15.4 against 11.2 ms, at
-        4e8 to 9e8 24 to 48 against 17 to 34 ms; the 10-bone limb at 11,258
-        vertices from 1.7e8 operations (2,900 rows) 11.3 against 8.3 ms. With
-        it, against the row threshold of 4,000 that it replaced (two
-        workers, two runs each): bbbunny 1.70 and 1.72 s against 1.90 and
-        1.91 s, the bunny 3.37 and 3.41 against 3.44 and 3.66 s, the limb
-        1.32 and 1.35 against 1.34 and 1.37 s, the hand 1.34 and 1.39
-        against 1.37 and 1.40 s.
+        shape, while CG's does not. Measured per block (one worker; factored
+        against CG): the hand at 1.0e8 operations 11.3 against 14.8 ms, at
+        1.5e8 16.9 against 17.5 ms and 16.8 against 15.8 ms; bbbunny (all
+        below 9e7) 7 to 12 against 11 to 25 ms; the bunny at 1.9e8 15.4
+        against 11.2 ms, at 4e8 to 9e8 24 to 48 against 17 to 34 ms; the
+        10-bone limb at 11,258 vertices from 1.7e8 operations (2,900 rows)
+        11.3 against 8.3 ms. With it, against the row threshold of 4,000
+        that it replaced (two workers, two runs each): bbbunny 1.70 and 1.72
+        s against 1.90 and 1.91 s, the bunny 3.37 and 3.41 against 3.44 and
+        3.66 s, the limb 1.32 and 1.35 against 1.34 and 1.37 s, the hand
+        1.34 and 1.39 against 1.37 and 1.40 s.
     pcg_rtol : float
         Relative residual at which those conjugate gradients stop near the
         optimum (a factor with one refinement step reaches about 1e-12 on
@@ -358,7 +358,8 @@ class BoxQP:
                 return x, 1, cg, rtol > o.pcg_rtol, True
         # Supernodal even for sparse 2-D blocks: each is factored once and solved once. Refinement
         # changes no step on the shared cases (the certified gap sees any error that matters).
-        kw = dict(backend=o.linear_solver, natural_order=self._blocks.rank is not None, mode="supernodal", refine=0)
+        kw = dict(backend=o.linear_solver, natural_order=self._blocks.rank is not None, mode="supernodal",
+                  refine=0)
         factor = factorize(A, **kw, max_flops=o.pcg_min_flops if candidate and not by_cg else None)
         if factor is None:  # the analysis counted at least pcg_min_flops
             x, cg = self._pcg(idx, A, rhs, guess, rtol)
@@ -439,9 +440,10 @@ class BoxQP:
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
             if free.any():
                 idx, A = self._blocks.take(free)
-                # x is zero on the free entries here, and on most fixed ones (weights held at 0): the
-                # product then takes only the rows of the block, and nothing where x is all zero.
-                rhs = -f[idx] if not x.any() else -(f[idx] + H[idx] @ x)
+                # x is zero on the free entries here and on most fixed ones (weights held at 0): the
+                # product needs only H's rows (its columns: H is symmetric) where x is not zero.
+                nz = np.flatnonzero(x)
+                rhs = -f[idx] if nz.size == 0 else -(f[idx] + (H[nz].T @ x[nz])[idx])
                 # Far from the optimum a step needs only the next guess of the sets, not an exact solve.
                 rtol = o.pcg_rtol if tight else float(np.clip(o.pcg_rtol_gap * gap, o.pcg_rtol, o.pcg_rtol_loose))
                 x[idx], k_fac, k_cg, loose_step, by_cg = self._solve_block(idx, A, rhs, x_prev[idx], rtol, by_cg)
