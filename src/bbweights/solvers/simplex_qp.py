@@ -341,8 +341,8 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         Active-set iterations before giving up. The count grows with the
         resolution (the supports grow by about two rings per step): 16 to 30
         on the shared cases, 59 at 20,034 2-D vertices of the scaling
-        benchmark's character, more than 100 at 99,796 (the cap before;
-        147 s with this one).
+        benchmark's character, more than 100 at 99,796 and 199,132 (the cap
+        before; 147 s and 407 s with this one).
     tol_x, kkt_tol : float
         Set-test tolerance (in units of x) and the scale-free KKT residual
         that a fixed point of the active sets must reach.
