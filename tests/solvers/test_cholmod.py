@@ -142,3 +142,25 @@ def test_the_cvxopt_path_factors_whatever_the_operation_count(monkeypatch):
     A = wide_spd_block()
     assert factorize(A, min_flops=1e300) is not None
     assert factorize(A, max_flops=0.0) is not None
+
+
+@pytest.mark.parametrize("simplicial", [True, False])
+def test_a_matrix_in_a_fill_reducing_order_is_factored_as_it_is(simplicial):
+    # A principal block taken in a fill-reducing order, as the active-set solvers take their free blocks.
+    A = biharmonic_block()
+    order = direct.Factor(A, None, simplicial=False).permutation()  # CHOLMOD's AMD
+    keep = np.sort(np.random.default_rng(11).permutation(A.shape[0])[: 3 * A.shape[0] // 4])
+    rows = order[np.isin(order, keep)]
+    B = sp.csr_matrix(A[rows][:, rows])
+    B.sort_indices()
+    _, common = direct._common()
+    before = (common.method[0].ordering, common.nmethods, common.postorder)
+    f = direct.Factor(B, None, simplicial=simplicial, as_is=True)
+    assert (common.method[0].ordering, common.nmethods, common.postorder) == before  # settings restored
+    np.testing.assert_array_equal(f.permutation(), np.arange(B.shape[0]))  # no order, not even a postorder
+    given = direct.Factor(B, np.arange(B.shape[0]), simplicial=simplicial)
+    assert f.flops == pytest.approx(given.flops, rel=0.05)  # the order is good as it is: no more fill
+    assert f.flops < 0.5 * direct.Factor(B[::-1][:, ::-1].tocsr(), np.arange(B.shape[0]), simplicial).flops
+    b = np.random.default_rng(12).standard_normal(B.shape[0])
+    x = np.linalg.solve(B.toarray(), b)
+    np.testing.assert_allclose(f.solve(b), x, rtol=1e-6, atol=1e-9 * np.abs(x).max())

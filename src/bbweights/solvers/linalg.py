@@ -189,9 +189,10 @@ class Factorization:
         that a factor loses on ill-conditioned biharmonic systems at the
         price of one sparse product.
     natural_order : bool
-        Factor ``A`` in its given row order (up to CHOLMOD's postordering of
-        the elimination tree) instead of computing a fill-reducing ordering;
-        CHOLMOD only. For principal submatrices of a matrix whose
+        Factor ``A`` in its given row order instead of computing a
+        fill-reducing ordering; CHOLMOD only (called directly, not even the
+        elimination tree is postordered: see ``as_is`` of
+        :class:`.cholmod.Factor`). For principal submatrices of a matrix whose
         fill-reducing order is known (:meth:`rank`), taking their rows in that
         order fills about as little and saves the ordering: on the hand, the
         analysis of the active-set solvers' free blocks takes a third of the
@@ -242,8 +243,8 @@ class Factorization:
             elif self.n >= NESTED_DISSECTION_MIN_ROWS and self.A.nnz > NESTED_DISSECTION_MIN_ROW_NNZ * self.n:
                 order = nested_dissection(self.A)
             simplicial = self.mode == "simplicial"
-            self._cholmod = (direct.Factor(self.A, order, simplicial, min_flops, max_flops) if direct.available()
-                             else _cholmod_factor(self.A, order, simplicial))
+            self._cholmod = (direct.Factor(self.A, order, simplicial, min_flops, max_flops, as_is=natural_order)
+                             if direct.available() else _cholmod_factor(self.A, order, simplicial))
         else:
             try:
                 self._lu = spla.splu(self.A.tocsc(), permc_spec="MMD_AT_PLUS_A")
