@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._arrays import index_array
+from ._arrays import index_array, unique_rows
 from .errors import MeshError
 
 # Faces of a positively oriented tet (a, b, c, d), each turning counter-clockwise seen from outside.
@@ -127,7 +127,7 @@ def mesh_edges(T: np.ndarray) -> np.ndarray:
     s = T.shape[1]
     a, b = np.triu_indices(s, k=1)
     E = np.sort(np.stack([T[:, a].ravel(), T[:, b].ravel()], axis=1), axis=1)
-    return np.unique(E, axis=0)
+    return unique_rows(E)
 
 
 def neighbor_range(E: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -204,5 +204,5 @@ def boundary_faces(T: np.ndarray, V: np.ndarray | None = None) -> np.ndarray:
     faces = T[:, _TET_FACES].reshape(-1, 3)
     if len(faces) == 0:
         return np.zeros((0, 3), dtype=np.int64)
-    _, first, counts = np.unique(np.sort(faces, axis=1), axis=0, return_index=True, return_counts=True)
+    _, first, counts = unique_rows(np.sort(faces, axis=1), return_index=True, return_counts=True)
     return faces[np.sort(first[counts == 1])]

@@ -16,25 +16,13 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .._arrays import unique_rows
 from .workers import Workers, row_runs
 
 #: Below this mean block size the CSR product is used.
 MIN_MEAN_BLOCK_ROWS = 64
 #: Rows of one dense product at most (a bigger block is split, so threads can share it).
 PIECE_ROWS = 65_536
-
-
-def _row_keys(idx: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """(sets (g, k), inverse (n,)): the distinct rows of ``idx (n, k)`` and which one each row is."""
-    n, k = idx.shape
-    if k * np.log2(max(m, 2)) < 62:  # a row as one int64 number: 1-D unique is much faster
-        code = np.zeros(n, dtype=np.int64)
-        for s in range(k):
-            code = code * m + idx[:, s]
-        _, first, inverse = np.unique(code, return_index=True, return_inverse=True)
-        return idx[first], inverse.ravel()
-    sets, inverse = np.unique(idx, axis=0, return_inverse=True)
-    return sets, inverse.ravel()
 
 
 class BlockProduct:
@@ -59,7 +47,7 @@ class BlockProduct:
         k = int(S.indptr[1] - S.indptr[0]) if n else 0
         self.n, self.d, self.m, self.k, self.dtype = n, d, m, k, np.dtype(dtype)
         idx = S.indices.reshape(n, k)
-        sets, inverse = _row_keys(idx, m)
+        sets, inverse = unique_rows(idx, return_inverse=True)
         self.blocked = n > 0 and n / len(sets) >= MIN_MEAN_BLOCK_ROWS
         self.threads = max(1, int(threads))
         self._workers = Workers(self.threads)

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._arrays import unique_rows
 from ..errors import FormatError, InputError, RigError
 from ..rig import Rig
 
@@ -493,7 +494,7 @@ class ImageDeformer:
         # A centre on a shared edge comes once per triangle: the same point of the picture twice.
         shared = np.flatnonzero(np.bincount(pixel, minlength=shape[0] * shape[1])[pixel] > 1)
         key = np.column_stack([pixel[shared], np.rint(rest[shared] * 1e4).astype(np.int64)])
-        _, once = np.unique(key, axis=0, return_index=True)
+        _, once = unique_rows(key, return_index=True)
         keep = np.ones(len(pixel), bool)
         keep[shared] = False
         keep[shared[once]] = True

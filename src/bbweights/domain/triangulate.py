@@ -13,6 +13,7 @@ from typing import Callable
 
 import numpy as np
 
+from .._arrays import unique_rows
 from .._optional import require
 from ..errors import MeshError, RigError
 from ..geometry import bounding_box_diagonal, point_segment_distance
@@ -134,7 +135,7 @@ class _PSLG:
             S = np.vstack([S, np.array(self.segments, dtype=np.int64)])
         S = _split_at_points(X, S, self.tol)
         S = S[S[:, 0] != S[:, 1]]
-        _, first = np.unique(np.sort(S, axis=1), axis=0, return_index=True)
+        _, first = unique_rows(np.sort(S, axis=1), return_index=True)
         return X, S[np.sort(first)]
 
 

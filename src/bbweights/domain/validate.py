@@ -7,6 +7,8 @@ triangles, ``T (t, 4)`` tetrahedra; "elements" are triangles in 2-D (and for
 from __future__ import annotations
 
 import numpy as np
+
+from .._arrays import unique_rows
 from ..errors import MeshError
 from ..geometry import bounding_box_diagonal, simplex_signed_volumes
 
@@ -201,8 +203,8 @@ def boundary_edges(F: np.ndarray) -> np.ndarray:
     if F.ndim != 2 or F.shape[1] != 3:
         raise MeshError(f"F must have shape (f, 3), got {F.shape}")
     H = _half_edges(F)
-    _, inv, counts = np.unique(np.sort(H, axis=1), axis=0, return_inverse=True, return_counts=True)
-    return H[counts[inv.ravel()] == 1]
+    _, inv, counts = unique_rows(np.sort(H, axis=1), return_inverse=True, return_counts=True)
+    return H[counts[inv] == 1]
 
 
 def boundary_loops(F: np.ndarray) -> list[np.ndarray]:
@@ -293,8 +295,7 @@ def check_closed_surface(V: np.ndarray, F: np.ndarray) -> None:
     V = _check_vertices(V)
     F = _check_elements(F, len(V), "F", cols=(3,))
     H = _half_edges(F)
-    key, inv, counts = np.unique(np.sort(H, axis=1), axis=0, return_inverse=True,
-                                 return_counts=True)
+    key, inv, counts = unique_rows(np.sort(H, axis=1), return_inverse=True, return_counts=True)
     for bad, what in ((counts == 1, "are used by one triangle only"),
                       (counts > 2, "are used by more than two triangles (non-manifold)")):
         if bad.any():
@@ -302,7 +303,7 @@ def check_closed_surface(V: np.ndarray, F: np.ndarray) -> None:
             raise MeshError(f"F: the surface is not closed: {int(bad.sum())} edge(s) {what}; "
                             f"first: edge ({int(e[0])}, {int(e[1])})")
     # Each undirected edge is used twice: the two uses must run opposite ways.
-    dkey, dcounts = np.unique(H, axis=0, return_counts=True)
+    dkey, dcounts = unique_rows(H, return_counts=True)
     bad = dcounts > 1
     if bad.any():
         e = dkey[np.flatnonzero(bad)[0]]

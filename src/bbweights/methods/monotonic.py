@@ -27,6 +27,7 @@ from dataclasses import replace
 import numpy as np
 import scipy.sparse as sp
 
+from .._arrays import unique_rows
 from ..errors import ConvergenceError, InfeasibleError, InputError
 from ..fem import cotangent_laplacian
 from ..geometry import mesh_edges, neighbor_range
@@ -118,7 +119,7 @@ def monotonicity_pairs(V: np.ndarray, T: np.ndarray, u: np.ndarray, b: np.ndarra
     down = s_slope[starts] < 0
     pairs = np.concatenate([np.stack([s_dst[ends][up], s_src[ends][up]], 1),
                             np.stack([s_src[starts][down], s_dst[starts][down]], 1)])
-    return np.unique(pairs, axis=0)
+    return unique_rows(pairs)
 
 
 def _column_pieces(P: WeightProblem, pairs: np.ndarray, j: int):

@@ -1,0 +1,36 @@
+"""Shared array helpers, against numpy's own (slower) implementations."""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from bbweights._arrays import unique_rows
+
+
+@pytest.mark.parametrize("high", [1, 6, 2**20, 2**40])
+@pytest.mark.parametrize("cols", [1, 2, 3])
+def test_unique_rows_is_numpys_unique_along_rows(high, cols):
+    # Small ranges give many duplicates; 2**40 in 2 or 3 columns overflows one int64 and takes numpy's path.
+    rng = np.random.default_rng(high + cols)
+    for low, rows in ((0, 200), (-7, 150), (0, 0), (3, 1)):
+        A = rng.integers(low, low + high, (rows, cols))
+        for flags in itertools.product([False, True], repeat=3):
+            expected = np.unique(A, axis=0, return_index=flags[0], return_inverse=flags[1], return_counts=flags[2])
+            got = unique_rows(A, *flags)
+            if not any(flags):
+                np.testing.assert_array_equal(got, expected)
+                continue
+            assert len(got) == len(expected) == 1 + sum(flags)
+            for g, e in zip(got, expected):
+                np.testing.assert_array_equal(g, e if e.ndim == 2 and g.ndim == 2 else np.ravel(e))
+            if flags[1]:
+                np.testing.assert_array_equal(got[0][got[1 + flags[0]]], A)  # the inverse rebuilds A
+
+
+def test_unique_rows_of_floats_are_numpys():
+    A = np.array([[0.5, 1.0], [0.25, 2.0], [0.5, 1.0]])
+    rows, counts = unique_rows(A, return_counts=True)
+    np.testing.assert_array_equal(rows, [[0.25, 2.0], [0.5, 1.0]])
+    np.testing.assert_array_equal(counts, [1, 2])
