@@ -1,7 +1,9 @@
 """bbw weights against libigl's igl.bbw on every shared case, side by side in one run.
 
 Each side runs as a whole process, as a user would run it:
-  ours:   bbw weights MESH --handles RIG --raw -o W.dmat --json R.json --volume DOMAIN.mesh
+  ours:   bbw weights MESH --handles RIG --raw -o W.dmat (timed: the command as the issue states it),
+          then once more, untimed, with --json R.json --volume DOMAIN.mesh for the report and the mesh
+          the weights were computed on
   libigl: a Python process that loads the same mesh (the tet mesh ours produced, for a surface that needs
           tetrahedralizing) and the same boundary conditions, and runs igl.bbw with default settings.
 Both processes run with Python's default of caching bytecode (an environment that turns it off,
@@ -77,11 +79,13 @@ def main() -> None:
             rig = DATA / case["handles"]
             tet = case.get("tetgen", {})
             W_ours, report, domain = tmp / f"{name}.dmat", tmp / f"{name}.json", tmp / f"{name}-domain.mesh"
-            cmd = ["bbw", "weights", str(mesh), "--handles", str(rig), "--raw", "-o", str(W_ours),
-                   "--json", str(report), "--volume", str(domain), "--quiet"]
+            cmd = ["bbw", "weights", str(mesh), "--handles", str(rig), "--raw", "-o", str(W_ours), "--quiet"]
             if tet:
                 cmd += ["--tetgen", tet["switches"].replace("Q", ""), "--samples-per-bone", str(tet["samples_per_bone"])]
             ours = min(run(cmd) for _ in range(args.repeat))
+            # The report and the volume mesh (TetGen's output, for a surface) cost writing time that the
+            # issue's command does not ask for: a separate run, the same solve.
+            run(cmd + ["--json", str(report), "--volume", str(domain)])
             rep = json.loads(report.read_text())
             dom = read_mesh(domain)
             dim = rep["dimension"]
