@@ -358,8 +358,8 @@ class BoxQP:
                 return x, 1, cg, rtol > o.pcg_rtol, True
         # Supernodal even for sparse 2-D blocks: each is factored once and solved once. Refinement
         # changes no step on the shared cases (the certified gap sees any error that matters).
-        kw = dict(backend=o.linear_solver, natural_order=self._blocks.rank is not None, mode="supernodal",
-                  refine=0)
+        kw = dict(backend=o.linear_solver, natural_order=self._blocks.rank is not None, postordered=True,
+                  mode="supernodal", refine=0)
         factor = factorize(A, **kw, max_flops=o.pcg_min_flops if candidate and not by_cg else None)
         if factor is None:  # the analysis counted at least pcg_min_flops
             x, cg = self._pcg(idx, A, rhs, guess, rtol)

@@ -189,16 +189,25 @@ class Factorization:
         that a factor loses on ill-conditioned biharmonic systems at the
         price of one sparse product.
     natural_order : bool
-        Factor ``A`` in its given row order instead of computing a
-        fill-reducing ordering; CHOLMOD only (called directly, not even the
-        elimination tree is postordered: see ``as_is`` of
-        :class:`.cholmod.Factor`). For principal submatrices of a matrix whose
+        Factor ``A`` in its given row order (up to CHOLMOD's postordering of
+        the elimination tree) instead of computing a fill-reducing ordering;
+        CHOLMOD only. For principal submatrices of a matrix whose
         fill-reducing order is known (:meth:`rank`), taking their rows in that
         order fills about as little and saves the ordering: on the hand, the
         analysis of the active-set solvers' free blocks takes a third of the
         time. Otherwise CHOLMOD orders by AMD, or, for large 3-D matrices
         (``NESTED_DISSECTION_MIN_ROWS``, ``NESTED_DISSECTION_MIN_ROW_NNZ``),
         METIS does (:func:`nested_dissection`).
+    postordered : bool
+        With ``natural_order``: the rows are in a postordered fill-reducing
+        order already, as principal blocks taken in the order of a CHOLMOD
+        factorization (:meth:`rank`, which CHOLMOD postorders) are; then
+        CHOLMOD, called directly, factors ``A`` as it is (``as_is`` of
+        :class:`.cholmod.Factor`): a fifth less analysis. A block in an order
+        that was not postordered (such as METIS's, :func:`nested_dissection`)
+        keeps CHOLMOD's postorder: without it, the Laplacian blocks of the
+        bunny's conjugate gradients made its bbw solve a quarter slower
+        (one worker: 8.4 to 8.6 s against 6.7 to 7.1 s).
     mode : {"simplicial", "supernodal"} or None
         CHOLMOD's kind of factorization; None chooses by density as above.
         Solvers that factor once and solve many times keep the default; the
@@ -217,7 +226,8 @@ class Factorization:
     """
 
     def __init__(self, A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural_order: bool = False,
-                 mode: str | None = None, min_flops: float | None = None, max_flops: float | None = None):
+                 mode: str | None = None, min_flops: float | None = None, max_flops: float | None = None,
+                 postordered: bool = False):
         if backend not in BACKENDS:
             raise SolverError(f"linear-algebra backend must be one of {BACKENDS}, got {backend!r}")
         self.A = sp.csr_matrix(A)
@@ -243,7 +253,8 @@ class Factorization:
             elif self.n >= NESTED_DISSECTION_MIN_ROWS and self.A.nnz > NESTED_DISSECTION_MIN_ROW_NNZ * self.n:
                 order = nested_dissection(self.A)
             simplicial = self.mode == "simplicial"
-            self._cholmod = (direct.Factor(self.A, order, simplicial, min_flops, max_flops, as_is=natural_order)
+            self._cholmod = (direct.Factor(self.A, order, simplicial, min_flops, max_flops,
+                                           as_is=natural_order and postordered)
                              if direct.available() else _cholmod_factor(self.A, order, simplicial))
         else:
             try:
@@ -417,7 +428,7 @@ class PrincipalBlocks:
 
 def factorize(A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural_order: bool = False,
               mode: str | None = None, min_flops: float | None = None,
-              max_flops: float | None = None) -> Factorization | None:
+              max_flops: float | None = None, postordered: bool = False) -> Factorization | None:
     """Factorize a sparse SPD matrix; see :class:`Factorization`.
 
     None where ``min_flops`` or ``max_flops`` declined the factorization (a cheaper method is at hand for such
@@ -425,6 +436,6 @@ def factorize(A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural
     """
     try:
         return Factorization(A, backend=backend, refine=refine, natural_order=natural_order, mode=mode,
-                             min_flops=min_flops, max_flops=max_flops)
+                             min_flops=min_flops, max_flops=max_flops, postordered=postordered)
     except direct.Declined:
         return None
