@@ -99,8 +99,8 @@ class _ColumnBlocks:
         # Supernodal in 2-D too: with about 10 conjugate-gradient steps per factorization, the faster
         # factorization outweighs simplicial LDL' solves being faster (woody-cage-2d 1.59 to 1.64 s against
         # 1.69 to 1.76 s, woody-points-2d 1.23 to 1.24 against 1.31 to 1.33, alternating).
-        self.factorization = factorize(A, backend=self.backend,
-                                       natural_order=self.principal.rank is not None, mode="supernodal")
+        self.factorization = factorize(A, backend=self.backend, natural_order=self.principal.rank is not None,
+                                       postordered=True, mode="supernodal")
         return int(np.unique(self.cols).size)
 
     def weigh(self, X: np.ndarray) -> np.ndarray:
