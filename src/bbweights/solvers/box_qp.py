@@ -513,8 +513,10 @@ class BoxQP:
         # workers that need it: each makes its own, side by side, and none where no block takes CG.
         if workers > 1:
             self._full_factor()
-        # Widest starting support first: those columns have the largest free blocks and take longest.
-        order = np.argsort(-(X0 > 1e-6).sum(axis=0), kind="stable")
+        # Longest first, so that no long column starts last. A column's time follows the mass of its
+        # start, sum |x0| (Spearman's rank correlation 0.47 to 0.90 over the shared cases), better than its
+        # support's size (-0.27 on the bunny, -0.10 on bbbunny, where the cheapest columns started first).
+        order = np.argsort(-np.abs(X0).sum(axis=0), kind="stable")
         yield from map_columns(lambda j: self._column(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j]),
                                order, workers)
 
