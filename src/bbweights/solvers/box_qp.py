@@ -86,6 +86,31 @@ the operations their factorization would take (``pcg_min_flops``), not by
 their size. Blocks take that route when the caller passes the splitting
 (``laplacian``), as ``bbw`` does.
 
+Measured on bbbunny's slowest columns (5, 4 and 9: 37, 31 and 28 steps),
+what a start needs and what did not give one: started with the optimum's
+entries above 1e-5 free, column 5 takes 2 steps (above 1e-4: 8, above
+1e-3: 16); with its support grown by one ring 27, shrunk by one ring 25
+(that also drops entries up to 0.98 in the ears). From the unconstrained
+start the true relative distance to the optimum falls by about 0.8 per
+step (1e-4 after 5 steps, 1e-6 after 24): the front of the support is
+slow, not the certificate. None of these moved it faster:
+
+- Freeing fixed entries where the full solve ``x - H^-1 delta`` from the
+  wrong-signed multipliers is positive (above 1e-3 to 1e-1): the columns
+  cycle or take 40 to 300 steps.
+- Freeing only multipliers below a tolerance tied to the gap (down to
+  ``tol_x`` once the sets repeat): 194 to 227 steps on the three columns
+  against 96, the tail of the support is grown late.
+- Extrapolating the front (also freeing entries whose multiplier turns
+  negative once the newly freed ones take a Jacobi value): 218 to 361.
+- A penalty on the bounds (1e2 to 1e4 times ``H``'s diagonal) solved by
+  semismooth Newton on the whole mesh: its sets are as local, 41 to 50
+  full-size factorizations per column (the active-set method then needs
+  one step from them).
+- A coarser TetGen mesh as a start ('pY' instead of 'pq2Y': 4,300 of 5,725
+  vertices, the surface's): 802 steps there, and 398 to 402 on the fine
+  mesh from its harmonic extension, against 354.
+
 Where the certified gap is loose: late in a column it is about ten times the
 true distance to the optimum (the hand's widest column: 1.1e-5 against
 8.4e-7 at step 17 of 22), and the slack is all in the dual, the wrong-signed
