@@ -363,6 +363,22 @@ def test_installed_console_script(square, tmp_path):
     assert not (tmp_path / "x.dmat").exists()
 
 
+def test_the_console_script_freezes_the_collector_on_its_way_out(monkeypatch):
+    import gc
+
+    from bbweights import cli
+
+    monkeypatch.setattr(sys, "argv", ["bbw", "--version"])
+    before = gc.get_freeze_count()
+    try:
+        with pytest.raises(SystemExit) as stop:
+            cli.run()
+        assert stop.value.code == 0  # click's own exit, passed on
+        assert gc.get_freeze_count() > before
+    finally:
+        gc.unfreeze()
+
+
 def test_help_and_version():
     assert "--handles" in run("weights", "--help").stdout
     assert "--output-dir" in run("demo", "--help").stdout

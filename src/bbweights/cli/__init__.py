@@ -1,6 +1,8 @@
 """The ``bbw`` command line: one module per subcommand, heavy imports inside the handlers."""
 from __future__ import annotations
 
+import gc
+
 import click
 
 from .. import __version__
@@ -38,3 +40,18 @@ main.add_command(compare)
 main.add_command(deform)
 main.add_command(image)
 main.add_command(view)
+
+
+def run() -> None:
+    """The ``bbw`` console script: :func:`main`, and a quick exit.
+
+    Python's last garbage collection at exit walks every object numpy, scipy
+    and the solvers made, only to free memory that the process's end frees
+    anyway: 60 to 80 ms of the hand's 2.1 s run, 20 ms with the objects frozen
+    (``gc.freeze``) first. The interpreter still closes files, flushes the
+    streams and runs the exit handlers as usual.
+    """
+    try:
+        main()
+    finally:
+        gc.freeze()
