@@ -160,6 +160,38 @@ def neighbor_range(E: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return lo, hi
 
 
+def reached_vertices(A, start: np.ndarray) -> np.ndarray:
+    """(n,) bool: the vertices joined to any of ``start`` through the stored entries of ``A`` (``start`` included).
+
+    A breadth-first search, one numpy pass per ring, over the graph of the
+    sparse ``A (n, n)`` (symmetric, e.g. a mesh's Laplacian). It tells
+    whether every part of a mesh holds a constrained vertex without
+    ``scipy.sparse.csgraph``, whose import (it imports ``scipy.sparse.linalg``
+    and ``scipy.linalg``) costs 60 ms, a tenth of a ``bbw weights`` run's
+    start-up.
+
+    >>> import scipy.sparse as sp
+    >>> A = sp.csr_matrix(np.array([[1, 1, 0, 0], [1, 1, 0, 0], [0, 0, 1, 1], [0, 0, 1, 1]]))
+    >>> reached_vertices(A, np.array([1])).tolist()
+    [True, True, False, False]
+    """
+    import scipy.sparse as sp
+
+    A = sp.csr_matrix(A)
+    indptr, nbr = A.indptr.astype(np.int64), A.indices
+    reached = np.zeros(A.shape[0], dtype=bool)
+    frontier = np.unique(np.asarray(start, dtype=np.int64))
+    reached[frontier] = True
+    while frontier.size:
+        lens = indptr[frontier + 1] - indptr[frontier]
+        first = np.repeat(indptr[frontier] - (np.cumsum(lens) - lens), lens)
+        ring = nbr[first + np.arange(int(lens.sum()))]
+        ring = ring[~reached[ring]]
+        reached[ring] = True
+        frontier = np.unique(ring)
+    return reached
+
+
 def boundary_faces(T: np.ndarray, V: np.ndarray | None = None) -> np.ndarray:
     """Boundary triangles of a tet mesh: faces used by exactly one tet, oriented outward.
 

@@ -102,8 +102,9 @@ def test_maximum_principle_of_harmonic_weights():
 def test_component_without_a_handle_is_reported():
     V = np.array([[0., 0], [1, 0], [0, 1], [5, 5], [6, 5], [5, 6]])
     T = np.array([[0, 1, 2], [3, 4, 5]])
-    with pytest.raises(RigError, match="holds no handle"):
+    with pytest.raises(RigError, match="2 connected parts and the part containing vertex 3 holds no handle"):
         harmonic_weights(V, T, [0, 1], [[1.0, 0.0], [0.0, 1.0]])
+    harmonic_weights(V, T, [0, 4], [[1.0, 0.0], [0.0, 1.0]])  # a handle in each part: fine
 
 
 def test_bad_constraints_are_reported():

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError, RigError
 from ..fem import cotangent_laplacian, k_harmonic_energy, mass_matrix
+from ..geometry import mesh_edges, reached_vertices
 
 
 @dataclass(frozen=True)
@@ -85,19 +85,11 @@ class WeightProblem:
             raise InputError("b lists a vertex twice")
         if not np.all(np.isfinite(bc)):
             raise InputError("bc holds NaN or infinite values")
-        # Every connected component needs a constrained vertex, else Q_II is singular there.
-        edges = np.concatenate([T[:, [i, j]] for i in range(T.shape[1]) for j in range(i + 1, T.shape[1])])
-        A = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-        ncomp, label = connected_components(A, directed=False)
-        if ncomp > 1:
-            has = np.zeros(ncomp, bool)
-            has[label[b]] = True
-            if not has.all():
-                c = int(np.flatnonzero(~has)[0])
-                v = int(np.flatnonzero(label == c)[0])
-                raise RigError(f"the mesh has {ncomp} connected parts and the part containing vertex {v} "
-                               "holds no handle, so its weights are undefined")
         L = cotangent_laplacian(V, T)
+        # Every connected component needs a constrained vertex, else Q_II is singular there. L's entries
+        # are the mesh's edges (a zero cotangent weight may drop one: the elements' own graph decides then).
+        if not reached_vertices(L, b).all():
+            _check_components(T, n, b)
         M = mass_matrix(V, T) if k > 1 else None
         Q = sp.csr_matrix(k_harmonic_energy(None, None, k=k, L=L, M=M))
         mask = np.ones(n, bool)
@@ -136,3 +128,16 @@ class WeightProblem:
     def energy(self, W: np.ndarray) -> np.ndarray:
         """(m,) energies ``1/2 w_j' Q w_j`` of the columns of ``W (n, m)``."""
         return 0.5 * np.einsum("ij,ij->j", W, self.Q @ W)
+
+
+def _check_components(T: np.ndarray, n: int, b: np.ndarray) -> None:
+    """Raise RigError where a connected part of the mesh ``(n vertices, T)`` holds no vertex of ``b``."""
+    from scipy.sparse.csgraph import connected_components
+
+    E = mesh_edges(T)
+    ncomp, label = connected_components(sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n)),
+                                        directed=False)
+    lonely = ~np.isin(label, label[b])
+    if lonely.any():
+        raise RigError(f"the mesh has {ncomp} connected parts and the part containing vertex "
+                       f"{int(np.flatnonzero(lonely)[0])} holds no handle, so its weights are undefined")

@@ -41,7 +41,6 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from ..errors import InfeasibleError, InputError, SolverError
 from .linalg import factorize
@@ -229,6 +228,10 @@ class ConstrainedQP:
         n = self.n
         N = len(val)
         Es = E[S]
+        # Imported here: scipy.sparse.csgraph imports scipy.sparse.linalg and scipy.linalg (60 ms), which
+        # the box solver's runs do not need.
+        from scipy.sparse.csgraph import connected_components
+
         G = sp.csr_matrix((np.ones(len(Es)), (Es[:, 0], Es[:, 1])), shape=(N, N))
         ncomp, label = connected_components(G, directed=False)
         fixed_node = np.arange(N) >= n

@@ -24,7 +24,6 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
 from . import cholmod as direct  # CHOLMOD without cvxopt's wrappers, where its structures check out
@@ -257,6 +256,8 @@ class Factorization:
                                            as_is=natural_order and postordered)
                              if direct.available() else _cholmod_factor(self.A, order, simplicial))
         else:
+            import scipy.sparse.linalg as spla  # here: with scipy.linalg, 60 ms that CHOLMOD's users skip
+
             try:
                 self._lu = spla.splu(self.A.tocsc(), permc_spec="MMD_AT_PLUS_A")
             except RuntimeError as exc:
