@@ -37,3 +37,33 @@ def test_a_mesh_laplacian_reaches_its_connected_part():
     L = cotangent_laplacian(V, T)
     assert reached_vertices(L, [3]).tolist() == [True] * 4 + [False] * 3
     assert reached_vertices(L, [3, 6]).all()
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_close_pairs_are_the_kd_trees(d):
+    from scipy.spatial import cKDTree
+
+    from bbweights.geometry import close_pairs
+
+    rng = np.random.default_rng(d)
+    for trial in range(30):
+        A = rng.random((int(rng.integers(1, 80)), d)) * 10.0 ** rng.integers(-3, 4)
+        B = np.vstack([rng.random((int(rng.integers(1, 80)), d)) * A.max(), A[: len(A) // 2]])  # some coincide
+        B[:3] += 1e-9  # and some within a hair
+        r = [0.0, 1e-8, 1e-3, 0.05, 0.3][trial % 5] * float(np.ptp(np.vstack([A, B])))
+        i, j, dist = close_pairs(A, B, r)
+        M = cKDTree(A).sparse_distance_matrix(cKDTree(B), r, output_type="coo_matrix")
+        # The kd-tree drops pairs at distance exactly 0 from its sparse matrix: list them from an exact test.
+        zero = np.argwhere(np.all(A[:, None, :] == B[None, :, :], axis=2))
+        expected = sorted(set(zip(M.row.tolist(), M.col.tolist())) | set(map(tuple, zero.tolist())))
+        assert list(zip(i.tolist(), j.tolist())) == expected
+        np.testing.assert_allclose(dist, np.linalg.norm(A[i] - B[j], axis=1))
+        assert np.all(dist <= r)
+
+
+def test_close_pairs_of_empty_or_coincident_sets():
+    from bbweights.geometry import close_pairs
+
+    assert all(len(a) == 0 for a in close_pairs(np.zeros((0, 3)), np.ones((4, 3)), 1.0))
+    i, j, dist = close_pairs(np.zeros((2, 3)), np.zeros((3, 3)), 0.0)  # every point at one place
+    assert len(i) == 6 and np.all(dist == 0)

@@ -73,3 +73,17 @@ def unique_rows(A, return_index: bool = False, return_inverse: bool = False, ret
         return A[first]
     extra = [v for v, asked in zip((first, inverse.ravel(), counts), flags) if asked]
     return (A[first], *extra)
+
+
+def concatenated_ranges(starts, counts) -> np.ndarray:
+    """``concatenate([arange(s, s + c) for s, c in zip(starts, counts)])``, without the Python loop.
+
+    The positions of whole runs in a flat array, e.g. CSR rows' entries
+    (``starts = indptr[rows]``) or each run's local counter (``starts = 0``).
+
+    >>> concatenated_ranges([10, 0, 5], [2, 0, 3]).tolist()
+    [10, 11, 5, 6, 7]
+    """
+    starts = np.broadcast_to(np.asarray(starts, dtype=np.int64), np.shape(counts))
+    counts = np.asarray(counts, dtype=np.int64)
+    return np.repeat(starts - (np.cumsum(counts) - counts), counts) + np.arange(int(counts.sum()))

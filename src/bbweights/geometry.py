@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._arrays import index_array, unique_rows
+from ._arrays import concatenated_ranges, index_array, unique_rows
 from .errors import MeshError
 
 # Faces of a positively oriented tet (a, b, c, d), each turning counter-clockwise seen from outside.
@@ -183,13 +183,67 @@ def reached_vertices(A, start: np.ndarray) -> np.ndarray:
     frontier = np.unique(np.asarray(start, dtype=np.int64))
     reached[frontier] = True
     while frontier.size:
-        lens = indptr[frontier + 1] - indptr[frontier]
-        first = np.repeat(indptr[frontier] - (np.cumsum(lens) - lens), lens)
-        ring = nbr[first + np.arange(int(lens.sum()))]
+        ring = nbr[concatenated_ranges(indptr[frontier], indptr[frontier + 1] - indptr[frontier])]
         ring = ring[~reached[ring]]
         reached[ring] = True
         frontier = np.unique(ring)
     return reached
+
+
+def close_pairs(A: np.ndarray, B: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every pair of points ``A[i]``, ``B[j]`` at most ``r`` apart: ``(i, j, distance)``, sorted by ``(i, j)``.
+
+    For small radii (points merged or found coincident within a tolerance):
+    the points are binned in a grid of cells at least ``r`` wide, so only
+    the 3 ** d cells around each point of ``A`` are searched. In plain numpy,
+    which spares the meshing of a surface ``scipy.spatial`` (80 ms to import,
+    with ``scipy.linalg``); a radius near the points' spacing or above would
+    make the candidates many.
+
+    Parameters
+    ----------
+    A : (p, d) float
+    B : (q, d) float
+    r : float
+        The largest distance, ``r >= 0``.
+
+    >>> i, j, dist = close_pairs(np.array([[0.0, 0], [1, 1]]), np.array([[1, 1.1], [0, 0], [5, 5]]), 0.2)
+    >>> i.tolist(), j.tolist(), np.round(dist, 12).tolist()
+    ([0, 1], [1, 0], [0.0, 0.1])
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    none = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
+    if len(A) == 0 or len(B) == 0:
+        return none
+    d = A.shape[1]
+    lo = np.minimum(A.min(axis=0), B.min(axis=0))
+    extent = float(np.max(np.maximum(A.max(axis=0), B.max(axis=0)) - lo))
+    # Cells of at least r, and few enough per axis (2**20) that a cell's code fits one int64.
+    h = max(float(r), extent / 2.0**20, np.finfo(float).tiny)
+    cA = np.floor((A - lo) / h).astype(np.int64) + 1  # from 1, so that the neighbouring cells' stay >= 0
+    cB = np.floor((B - lo) / h).astype(np.int64) + 1
+    K = int(max(cA.max(), cB.max())) + 2
+    code = lambda c: np.ravel_multi_index(tuple(c.T), (K,) * d)  # noqa: E731
+    order = np.argsort(code(cB), kind="stable")
+    sorted_codes = code(cB)[order]
+    ii, jj = [], []
+    for off in np.stack(np.meshgrid(*[[-1, 0, 1]] * d, indexing="ij"), -1).reshape(-1, d):
+        q = code(cA + off)
+        first = np.searchsorted(sorted_codes, q, "left")
+        count = np.searchsorted(sorted_codes, q, "right") - first
+        if not count.any():
+            continue
+        ii.append(np.repeat(np.arange(len(A)), count))
+        jj.append(order[concatenated_ranges(first, count)])
+    if not ii:
+        return none
+    i, j = np.concatenate(ii), np.concatenate(jj)
+    dist = np.linalg.norm(A[i] - B[j], axis=1)
+    keep = dist <= r
+    i, j, dist = i[keep], j[keep], dist[keep]
+    key = np.lexsort((j, i))
+    return i[key], j[key], dist[key]
 
 
 def boundary_faces(T: np.ndarray, V: np.ndarray | None = None) -> np.ndarray:

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._arrays import unique_rows
+from .._arrays import concatenated_ranges, unique_rows
 from ..errors import FormatError, InputError, RigError
 from ..rig import Rig
 
@@ -172,7 +172,7 @@ def rasterize_triangles(V: np.ndarray, F: np.ndarray, shape: tuple[int, int]
             ts = live[start:stop]
             c = counts[ts]
             t = np.repeat(ts, c)
-            local = np.arange(int(c.sum())) - np.repeat(np.cumsum(c) - c, c)
+            local = concatenated_ranges(0, c)
             ix = lo[t, 0] + local % nx[t]
             iy = lo[t, 1] + local // nx[t]
             dx = ix + 0.5 - P[t, 0, 0]

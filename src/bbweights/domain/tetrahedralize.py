@@ -19,7 +19,7 @@ import numpy as np
 
 from .._optional import require
 from ..errors import InputError, MeshError, RigError
-from ..geometry import bounding_box_diagonal, simplex_signed_volumes
+from ..geometry import bounding_box_diagonal, close_pairs, simplex_signed_volumes
 from .inside import winding_number
 from .validate import _check_vertices, check_closed_surface, validate_mesh
 
@@ -101,22 +101,22 @@ def _merge_points(V: np.ndarray, X: np.ndarray, tol: float) -> tuple[np.ndarray,
     Returns the new points to add and, for each row of X, its vertex index in
     ``vstack([V, new])``.
     """
-    from scipy.spatial import cKDTree
-
     index = np.full(len(X), -1, dtype=np.int64)
     if len(X) == 0:
         return np.zeros((0, 3)), index
-    d, nearest = cKDTree(V).query(X)
-    on_vertex = d <= tol
-    index[on_vertex] = nearest[on_vertex]
-    rest = np.flatnonzero(~on_vertex)
+    i, j, d = close_pairs(X, V, tol)
+    if len(i):  # each point on its nearest vertex within tol
+        first = np.lexsort((d, i))
+        first = first[np.r_[True, i[first][1:] != i[first][:-1]]]
+        index[i[first]] = j[first]
+    rest = np.flatnonzero(index < 0)
     rep = np.arange(len(rest))
     if len(rest) > 1:
-        pairs = np.sort(cKDTree(X[rest]).query_pairs(tol, output_type="ndarray"), axis=1)
+        i, j, _ = close_pairs(X[rest], X[rest], tol)
         # Few pairs (points shared by handles): in increasing order, each later point
         # goes to the representative of its partner, which is final by then.
-        for i, j in pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]:
-            rep[j] = rep[i]
+        for a, b in zip(*(k[i < j] for k in (i, j))):
+            rep[b] = rep[a]
     keep = rep == np.arange(len(rest))
     new_index = np.cumsum(keep) - 1 + len(V)
     index[rest] = new_index[rep]
@@ -267,9 +267,7 @@ def _handle_points(V: np.ndarray, F: np.ndarray, rig, samples_per_bone: int) -> 
     X = np.vstack([C[P], bone_pts, cage_pts])
     inside = np.abs(winding_number(V, F, X)) > 0.5
     # Points at a surface vertex belong to the shape (their winding number is ill-defined).
-    from scipy.spatial import cKDTree
-
-    inside |= cKDTree(V).query(X)[0] <= MERGE_TOLERANCE * bounding_box_diagonal(V)
+    inside[close_pairs(X, V, MERGE_TOLERANCE * bounding_box_diagonal(V))[0]] = True
     in_point = inside[:len(P)]
     in_bone = inside[len(P):len(P) + len(bone_pts)]
     in_cage = inside[len(P) + len(bone_pts):]

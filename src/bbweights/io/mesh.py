@@ -26,7 +26,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .._arrays import index_array
+from .._arrays import concatenated_ranges, index_array
 from .._optional import require
 from ..errors import FormatError, MeshError
 
@@ -261,7 +261,7 @@ def _fan_triangulate(corners: np.ndarray, sizes: np.ndarray) -> np.ndarray:
     n_tri = sizes - 2
     owner = np.repeat(np.arange(len(sizes)), n_tri)
     # j-th triangle of a polygon uses corners 0, j+1, j+2
-    j = np.arange(int(n_tri.sum())) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
+    j = concatenated_ranges(0, n_tri)
     first = start[owner]
     return np.stack([corners[first], corners[first + j + 1], corners[first + j + 2]], axis=1)
 
