@@ -194,16 +194,18 @@ def close_pairs(A: np.ndarray, B: np.ndarray, r: float) -> tuple[np.ndarray, np.
     """Every pair of points ``A[i]``, ``B[j]`` at most ``r`` apart: ``(i, j, distance)``, sorted by ``(i, j)``.
 
     For small radii (points merged or found coincident within a tolerance):
-    the points are binned in a grid of cells at least ``r`` wide, so only
-    the 3 ** d cells around each point of ``A`` are searched. In plain numpy,
-    which spares the meshing of a surface ``scipy.spatial`` (80 ms to import,
-    with ``scipy.linalg``); a radius near the points' spacing or above would
-    make the candidates many.
+    the points are binned in a grid of cells at least ``r`` wide, and only
+    the 3 ** d cells around each point of ``A`` are searched; a radius near
+    the points' spacing or above would make the candidates many. Plain
+    numpy, so that meshing a surface needs no ``scipy.spatial`` (80 ms to
+    import, with ``scipy.linalg``).
 
     Parameters
     ----------
     A : (p, d) float
+        Points, d = 2 or 3.
     B : (q, d) float
+        Points.
     r : float
         The largest distance, ``r >= 0``.
 
@@ -224,9 +226,13 @@ def close_pairs(A: np.ndarray, B: np.ndarray, r: float) -> tuple[np.ndarray, np.
     cA = np.floor((A - lo) / h).astype(np.int64) + 1  # from 1, so that the neighbouring cells' stay >= 0
     cB = np.floor((B - lo) / h).astype(np.int64) + 1
     K = int(max(cA.max(), cB.max())) + 2
-    code = lambda c: np.ravel_multi_index(tuple(c.T), (K,) * d)  # noqa: E731
-    order = np.argsort(code(cB), kind="stable")
-    sorted_codes = code(cB)[order]
+
+    def code(c):
+        return np.ravel_multi_index(tuple(c.T), (K,) * d)
+
+    codes = code(cB)
+    order = np.argsort(codes, kind="stable")
+    sorted_codes = codes[order]
     ii, jj = [], []
     for off in np.stack(np.meshgrid(*[[-1, 0, 1]] * d, indexing="ij"), -1).reshape(-1, d):
         q = code(cA + off)

@@ -192,9 +192,9 @@ class Factor:
         cheaper method is at hand for such).
     as_is : bool
         Factor ``A`` in its own row order (rows already in a fill-reducing
-        order): CHOLMOD's natural ordering, and no postorder of the
-        elimination tree, so neither the analysis nor the factorization
-        permutes a copy of ``A``. On the box solver's free blocks, taken in
+        order that is postordered, as CHOLMOD's own are): CHOLMOD's natural
+        ordering, and no postorder of the elimination tree, so neither the
+        analysis nor the factorization permutes a copy of ``A``. On the box solver's free blocks, taken in
         the full matrix's order, the operations are the same as with that
         order given and postordered, and the analysis takes a fifth less
         time (the hand's 219 blocks: 0.31 against 0.40 s; bbbunny's 354:
