@@ -68,11 +68,13 @@ def unique_rows(A, return_index: bool = False, return_inverse: bool = False, ret
         if return_inverse:
             out[1 + return_index] = out[1 + return_index].ravel()
         return tuple(out)
-    _, first, inverse, counts = np.unique(code, return_index=True, return_inverse=True, return_counts=True)
+    # The first index always: it gives the rows themselves.
+    _, first, *rest = np.unique(code, return_index=True, return_inverse=return_inverse, return_counts=return_counts)
     if not any(flags):
         return A[first]
-    extra = [v for v, asked in zip((first, inverse.ravel(), counts), flags) if asked]
-    return (A[first], *extra)
+    if return_inverse:
+        rest[0] = rest[0].ravel()
+    return (A[first], *([first] if return_index else []), *rest)
 
 
 def concatenated_ranges(starts, counts) -> np.ndarray:
