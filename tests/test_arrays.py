@@ -34,3 +34,15 @@ def test_unique_rows_of_floats_are_numpys():
     rows, counts = unique_rows(A, return_counts=True)
     np.testing.assert_array_equal(rows, [[0.25, 2.0], [0.5, 1.0]])
     np.testing.assert_array_equal(counts, [1, 2])
+
+
+def test_concatenated_ranges_are_the_aranges_joined():
+    from bbweights._arrays import concatenated_ranges
+
+    rng = np.random.default_rng(5)
+    starts, counts = rng.integers(-50, 50, 40), rng.integers(0, 6, 40)
+    expected = np.concatenate([np.arange(s, s + c) for s, c in zip(starts, counts)])
+    np.testing.assert_array_equal(concatenated_ranges(starts, counts), expected)
+    np.testing.assert_array_equal(concatenated_ranges(0, counts),
+                                  np.concatenate([np.arange(c) for c in counts]))  # local counters
+    assert concatenated_ranges([], []).size == 0
