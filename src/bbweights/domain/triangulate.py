@@ -16,7 +16,7 @@ import numpy as np
 from .._arrays import unique_rows
 from .._optional import require
 from ..errors import MeshError, RigError
-from ..geometry import bounding_box_diagonal, point_segment_distance
+from ..geometry import bounding_box_diagonal, close_pairs, point_segment_distance
 from .inside import even_odd_inside_2d, winding_number_2d
 from .validate import _check_vertices, boundary_edges, orient_triangles_2d, validate_mesh
 
@@ -222,13 +222,11 @@ def _triangulate(points: np.ndarray, segments: np.ndarray, holes: np.ndarray | N
 
 def _check_unique(P: np.ndarray, tol: float, name: str) -> None:
     """Raise if two points coincide (Triangle would drop one, leaving it unused)."""
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(P).query_pairs(max(tol, 0.0), output_type="ndarray")
-    if len(pairs):
-        i, j = (int(k) for k in np.sort(pairs[0]))
-        raise MeshError(f"{name}: {len(pairs)} pair(s) of coincident points; first: points {i} and {j} "
-                        f"at {P[i].tolist()}")
+    i, j, _ = close_pairs(P, P, max(tol, 0.0))
+    i, j = i[i < j], j[i < j]
+    if len(i):
+        raise MeshError(f"{name}: {len(i)} pair(s) of coincident points; first: points {int(i[0])} and "
+                        f"{int(j[0])} at {P[i[0]].tolist()}")
 
 
 def triangulate_outline(outline: np.ndarray, segments: np.ndarray | None = None,
