@@ -95,12 +95,12 @@ class _ColumnBlocks:
     def factor(self, free: np.ndarray, columns: np.ndarray) -> int:
         """Factor the blocks of ``free (n, m)``'s ``columns``, now this group's; returns how many are non-empty."""
         self.columns = np.asarray(columns)
-        self.rows, self.cols, A = self.principal.take_stacked(free[:, self.columns])
+        self.rows, self.cols, A = self.principal.take_stacked(free[:, self.columns], lower=True)
         # Supernodal in 2-D too: with about 10 conjugate-gradient steps per factorization, the faster
         # factorization outweighs simplicial LDL' solves being faster (woody-cage-2d 1.59 to 1.64 s against
         # 1.69 to 1.76 s, woody-points-2d 1.23 to 1.24 against 1.31 to 1.33, alternating).
         self.factorization = factorize(A, backend=self.backend, natural_order=self.principal.rank is not None,
-                                       postordered=True, mode="supernodal")
+                                       postordered=True, mode="supernodal", lower=True)
         return int(np.unique(self.cols).size)
 
     def weigh(self, X: np.ndarray) -> np.ndarray:
@@ -140,7 +140,7 @@ class _ColumnBlocks:
     def energy(self, v: np.ndarray) -> np.ndarray:
         """``(n,)``: ``sum_j E_j W_j H_jj W_j E_j' v`` over the group's columns, ``W_j`` the weights of :meth:`weigh`."""
         w = self.weights
-        return np.bincount(self.rows, weights=w * (self.factorization.A @ (w * v[self.rows])), minlength=self.n)
+        return np.bincount(self.rows, weights=w * self.factorization.product(w * v[self.rows]), minlength=self.n)
 
     def inverse_energy(self, D: np.ndarray) -> float:
         """``sum_j d_j' H^{-1} d_j`` over the group's columns ``d_j`` of ``D (n, m)`` (the duality gap's term)."""
