@@ -177,10 +177,11 @@ class BoxQPOptions:
         Processes solving columns side by side; None uses every core when the
         problem is large enough to gain from it, 1 solves in this process.
     pcg_min_rows : int
-        Where :class:`BoxQP` is given a Laplacian splitting, free blocks with
-        at least this many rows and more than ``SIMPLICIAL_MAX_ROW_NNZ``
-        non-zeros per row (3-D) may be solved by conjugate gradients instead
-        of a factorization (see :class:`BoxQP` and ``pcg_min_flops``).
+        Where :class:`BoxQP` is given a Laplacian splitting and ``H`` has
+        more than ``SIMPLICIAL_MAX_ROW_NNZ`` non-zeros per row (3-D), free
+        blocks with at least this many rows may be solved by conjugate
+        gradients instead of a factorization (see :class:`BoxQP` and
+        ``pcg_min_flops``).
         Earlier measurements by rows alone: on the 30-bone limb at 20,000
         vertices 0.21 s against 0.76 s for a block of 11,672 rows, 0.23
         against 0.36 s for 9,575 rows; at 52,458 vertices (OpenBLAS on
