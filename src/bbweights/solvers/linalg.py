@@ -239,6 +239,7 @@ class Factorization:
             raise SolverError(f"linear-algebra backend must be one of {BACKENDS}, got {backend!r}")
         self.A = sp.csr_matrix(A)
         self.lower = lower
+        self._diagonal = None  # A's, for products from the lower triangle (made on first use)
         self.n = self.A.shape[0]
         self.backend = backend
         self.refine = refine
@@ -279,7 +280,11 @@ class Factorization:
 
     def product(self, X: np.ndarray) -> np.ndarray:
         """The symmetric matrix times ``X (n,)`` or ``(n, k)``."""
-        return symmetric_product(self.A, X) if self.lower else self.A @ X
+        if not self.lower:
+            return self.A @ X
+        if self._diagonal is None:
+            self._diagonal = self.A.diagonal()
+        return symmetric_product(self.A, X, self._diagonal)
 
     def permutation(self) -> np.ndarray | None:
         """The fill-reducing order of the rows, ``(n,)`` int, or None for SuperLU.
@@ -343,9 +348,12 @@ def symmetric_from_lower(L: sp.spmatrix) -> sp.csr_matrix:
     return A
 
 
-def symmetric_product(L: sp.csr_matrix, X: np.ndarray) -> np.ndarray:
-    """``A X`` for the symmetric ``A`` whose lower triangle is ``L (n, n)``'s, without forming ``A``."""
-    d = L.diagonal()
+def symmetric_product(L: sp.csr_matrix, X: np.ndarray, diagonal: np.ndarray | None = None) -> np.ndarray:
+    """``A X`` for the symmetric ``A`` whose lower triangle is ``L (n, n)``'s, without forming ``A``.
+
+    ``diagonal`` is ``L``'s, where the caller keeps it (it costs about a product to extract).
+    """
+    d = L.diagonal() if diagonal is None else diagonal
     return L @ X + L.T @ X - (d[:, None] * X if np.ndim(X) == 2 else d * X)
 
 
