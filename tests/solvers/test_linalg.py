@@ -9,7 +9,7 @@ import scipy.sparse.linalg as spla
 from bbweights.errors import SolverError
 from bbweights.fem import k_harmonic_energy
 from bbweights.solvers import cholmod as direct
-from bbweights.solvers.linalg import (BACKENDS, PrincipalBlocks, _cpu_blas_core, factorize, symmetric_from_lower,
+from bbweights.solvers.linalg import (BACKENDS, PrincipalBlocks, _cpu_blas_core, factorize, symmetric_from_upper,
                                       symmetric_product)
 
 
@@ -276,7 +276,7 @@ def test_stacked_principal_blocks_are_the_blocks_on_a_diagonal(with_rank):
 
 
 @pytest.mark.parametrize("with_rank", [True, False])
-def test_lower_blocks_are_the_lower_triangles_of_the_blocks(with_rank):
+def test_upper_blocks_are_the_upper_triangles_of_the_blocks(with_rank):
     rng = np.random.default_rng(11)
     A = biharmonic_block()
     n = A.shape[0]
@@ -284,44 +284,44 @@ def test_lower_blocks_are_the_lower_triangles_of_the_blocks(with_rank):
     masks = rng.random((n, 3)) < [0.3, 0.7, 1.0]
     for c in range(3):
         idx, sub = blocks.take(masks[:, c])
-        idx_l, low = blocks.take(masks[:, c], lower=True)
-        np.testing.assert_array_equal(idx_l, idx)
-        np.testing.assert_array_equal(low.toarray(), np.tril(sub.toarray()))
-        assert low.has_sorted_indices
+        idx_u, up = blocks.take(masks[:, c], upper=True)
+        np.testing.assert_array_equal(idx_u, idx)
+        np.testing.assert_array_equal(up.toarray(), np.triu(sub.toarray()))
+        assert up.has_sorted_indices
     rows, cols, B = blocks.take_stacked(masks)
-    rows_l, cols_l, B_l = blocks.take_stacked(masks, lower=True)
-    np.testing.assert_array_equal(rows_l, rows)
-    np.testing.assert_array_equal(cols_l, cols)
-    np.testing.assert_array_equal(B_l.toarray(), np.tril(B.toarray()))
-    assert B_l.has_canonical_format
+    rows_u, cols_u, B_u = blocks.take_stacked(masks, upper=True)
+    np.testing.assert_array_equal(rows_u, rows)
+    np.testing.assert_array_equal(cols_u, cols)
+    np.testing.assert_array_equal(B_u.toarray(), np.triu(B.toarray()))
+    assert B_u.has_canonical_format
 
 
-def test_the_whole_matrix_and_its_products_from_the_lower_triangle():
+def test_the_whole_matrix_and_its_products_from_the_upper_triangle():
     rng = np.random.default_rng(12)
     A = wide_spd_block()
-    L = sp.tril(A, format="csr")
-    np.testing.assert_array_equal(symmetric_from_lower(L).toarray(), A.toarray())
-    assert symmetric_from_lower(L).has_sorted_indices
+    U = sp.triu(A, format="csr")
+    np.testing.assert_array_equal(symmetric_from_upper(U).toarray(), A.toarray())
+    assert symmetric_from_upper(U).has_sorted_indices
     X = rng.standard_normal((A.shape[0], 2))
-    np.testing.assert_allclose(symmetric_product(L, X), A @ X, rtol=1e-12, atol=1e-12 * abs(A @ X).max())
-    np.testing.assert_allclose(symmetric_product(L, X[:, 0]), A @ X[:, 0], rtol=1e-12,
+    np.testing.assert_allclose(symmetric_product(U, X), A @ X, rtol=1e-12, atol=1e-12 * abs(A @ X).max())
+    np.testing.assert_allclose(symmetric_product(U, X[:, 0]), A @ X[:, 0], rtol=1e-12,
                                atol=1e-12 * abs(A @ X).max())
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("make", [biharmonic_block, wide_spd_block])
-def test_a_factorization_of_the_lower_triangle_is_that_of_the_matrix(backend, make):
+def test_a_factorization_of_the_upper_triangle_is_that_of_the_matrix(backend, make):
     rng = np.random.default_rng(13)
     A = make()
-    L = sp.tril(A, format="csr")
+    U = sp.triu(A, format="csr")
     B = rng.standard_normal((A.shape[0], 2))
     ref = np.linalg.solve(A.toarray(), B)
-    whole, low = factorize(A, backend=backend), factorize(L, backend=backend, lower=True)
-    assert low.mode == whole.mode  # the density rule counts both triangles
+    whole, up = factorize(A, backend=backend), factorize(U, backend=backend, upper=True)
+    assert up.mode == whole.mode  # the density rule counts both triangles
     for refine in (0, 1):  # refinement multiplies by the whole matrix
-        np.testing.assert_allclose(low.solve(B, refine=refine), ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
-    np.testing.assert_allclose(low.product(B), A @ B, rtol=1e-12, atol=1e-12 * abs(A @ B).max())
-    np.testing.assert_array_equal(low.whole().toarray(), A.toarray())
+        np.testing.assert_allclose(up.solve(B, refine=refine), ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
+    np.testing.assert_allclose(up.product(B), A @ B, rtol=1e-12, atol=1e-12 * abs(A @ B).max())
+    np.testing.assert_array_equal(up.whole().toarray(), A.toarray())
 
 
 def _blas_core_in_fresh_process(env):

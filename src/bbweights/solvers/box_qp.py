@@ -129,7 +129,7 @@ import scipy.sparse as sp
 
 from ..errors import InputError, SolverError
 from .linalg import (SIMPLICIAL_MAX_ROW_NNZ, PrincipalBlocks, conjugate_gradients, factorize, nested_dissection,
-                     symmetric_from_lower)
+                     symmetric_from_upper)
 from .parallel import column_workers, map_columns
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
@@ -367,12 +367,12 @@ class BoxQP:
         return (self._laplacian is not None and rows >= self.options.pcg_min_rows
                 and self.H.nnz > SIMPLICIAL_MAX_ROW_NNZ * self.n)
 
-    def _solve_block(self, idx, A, rhs, guess, rtol, by_cg=False, lower=False):
+    def _solve_block(self, idx, A, rhs, guess, rtol, by_cg=False, upper=False):
         """``H_FF x = rhs`` on the free block ``H[idx][:, idx]``: (x, factorizations, CG iterations, loose, by CG).
 
-        ``A`` is ``H_FF``, or with ``lower`` its lower triangle, all that
+        ``A`` is ``H_FF``, or with ``upper`` its upper triangle, all that
         CHOLMOD reads: half the entries to take and read, and bbbunny's 354
-        factorizations take 2.1 s instead of 2.7 s in all. The conjugate
+        factorizations take 1.8 s instead of 2.4 s in all. The conjugate
         gradients multiply by the whole block, which is taken for blocks
         that are expected to go to them (``by_cg``).
 
@@ -389,7 +389,7 @@ class BoxQP:
         o = self.options
         cg = 0
         candidate = self._cg_candidate(len(idx))
-        whole = (lambda: symmetric_from_lower(A)) if lower else (lambda: A)
+        whole = (lambda: symmetric_from_upper(A)) if upper else (lambda: A)
         if candidate and by_cg:
             x, cg = self._pcg(idx, whole(), rhs, guess, rtol, min_flops=o.pcg_min_flops / LAPLACIAN_FLOPS_RATIO)
             if x is not None:
@@ -397,7 +397,7 @@ class BoxQP:
         # Supernodal even for sparse 2-D blocks: each is factored once and solved once. Refinement
         # changes no step on the shared cases (the certified gap sees any error that matters).
         kw = dict(backend=o.linear_solver, natural_order=self._blocks.rank is not None, postordered=True,
-                  mode="supernodal", refine=0, lower=lower)
+                  mode="supernodal", refine=0, upper=upper)
         factor = factorize(A, **kw, max_flops=o.pcg_min_flops if candidate and not by_cg else None)
         if factor is None:  # the analysis counted at least pcg_min_flops
             x, cg = self._pcg(idx, whole(), rhs, guess, rtol)
@@ -432,10 +432,10 @@ class BoxQP:
         m = self._laplacian[1]
         mask = np.zeros(self.n, dtype=bool)
         mask[idx] = True
-        idx_l, L_FF = self._laplacian_order().take(mask, lower=True)
+        idx_l, L_FF = self._laplacian_order().take(mask, upper=True)
         try:
             fL = factorize(L_FF, backend=o.linear_solver, natural_order=True, mode="supernodal", min_flops=min_flops,
-                           lower=True)
+                           upper=True)
         except SolverError:
             return None, 0
         if fL is None:
@@ -478,9 +478,9 @@ class BoxQP:
             free = ~(at_lo | at_hi)
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
             if free.any():
-                # The whole block for the conjugate gradients, its lower triangle for a factorization.
-                lower = not (by_cg and self._cg_candidate(int(np.count_nonzero(free))))
-                idx, A = self._blocks.take(free, lower=lower)
+                # The whole block for the conjugate gradients, its upper triangle for a factorization.
+                upper = not (by_cg and self._cg_candidate(int(np.count_nonzero(free))))
+                idx, A = self._blocks.take(free, upper=upper)
                 # x is zero on the free entries here and on most fixed ones (weights held at 0): the
                 # product needs only H's rows (its columns: H is symmetric) where x is not zero.
                 nz = np.flatnonzero(x)
@@ -488,7 +488,7 @@ class BoxQP:
                 # Far from the optimum a step needs only the next guess of the sets, not an exact solve.
                 rtol = o.pcg_rtol if tight else float(np.clip(o.pcg_rtol_gap * gap, o.pcg_rtol, o.pcg_rtol_loose))
                 x[idx], k_fac, k_cg, loose_step, by_cg = self._solve_block(idx, A, rhs, x_prev[idx], rtol, by_cg,
-                                                                           lower)
+                                                                           upper)
                 nfac += k_fac
                 cg += k_cg
             x_prev = x

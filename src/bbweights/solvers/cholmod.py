@@ -7,7 +7,11 @@ free block (3,255 rows, 139,239 entries): 2.0 ms to split out the triangle
 and 5.6 ms to build cvxopt's matrix, against 3.6 ms for CHOLMOD's analysis
 and 13 ms for its factorization. Here CHOLMOD reads the block's CSR arrays
 as they are: a symmetric matrix's CSR arrays are its CSC arrays, and with
-``stype = 1`` CHOLMOD ignores the entries below the diagonal.
+``stype = -1`` CHOLMOD reads the entries on and below the diagonal of the
+CSC, those on and right of it in the CSR rows (the upper triangle), and
+ignores the rest. The lower CSC triangle is the one its supernodal
+factorization works on without a transpose: bbbunny's 354 free blocks
+factor in 1.21 to 1.23 s from it, against 1.27 to 1.34 s from the upper.
 
 The structures are declared from CHOLMOD 3's ``cholmod_core.h`` (the
 wheel's library is CHOLMOD 3.0.6). Only the head of ``cholmod_common`` is
@@ -179,7 +183,8 @@ class Factor:
     Parameters
     ----------
     A : (n, n) scipy CSR matrix
-        Symmetric; only its upper triangle is read (as CSC, the same arrays).
+        Symmetric; only the upper triangle of its CSR rows is read (the
+        lower one of the same arrays as CSC), so it may hold only that.
         Duplicate entries are summed (in a copy).
     order : (n,) int or None
         The fill-reducing order to use, None to let CHOLMOD choose (AMD).
@@ -224,7 +229,7 @@ class Factor:
         indices = np.ascontiguousarray(A.indices, dtype=np.int64)
         data = np.ascontiguousarray(A.data, dtype=np.float64)
         S = _Sparse(nrow=n, ncol=n, nzmax=len(data), p=indptr.ctypes.data, i=indices.ctypes.data, nz=None,
-                    x=data.ctypes.data, z=None, stype=1, itype=_LONG, xtype=_REAL, dtype=_DOUBLE,
+                    x=data.ctypes.data, z=None, stype=-1, itype=_LONG, xtype=_REAL, dtype=_DOUBLE,
                     sorted=1, packed=1)
         buf, c = _common()
         saved = (c.supernodal, c.nmethods, c.method[0].ordering, c.postorder)

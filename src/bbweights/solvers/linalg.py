@@ -139,14 +139,15 @@ def _cholmod_factor(A: sp.csr_matrix, order: np.ndarray | None, simplicial: bool
     """
     cholmod, matrix, spmatrix = _cvxopt()
     n = A.shape[0]
-    # The entries of each CSR row up to and on the diagonal are the lower triangle, and, read as
-    # columns, the upper one. With sorted rows they are the upper triangle in CCS order, which cvxopt
-    # converts a third faster (4.4 against 6.4 ms for a hand free block of 78,000 entries).
+    # The entries of each CSR row on and right of the diagonal are the upper triangle (all that an
+    # ``upper`` matrix holds), and, read as columns, the lower one. With sorted rows they are the lower
+    # triangle in CCS order, which cvxopt converts a third faster (4.4 against 6.4 ms for a hand free
+    # block of 78,000 entries).
     rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(A.indptr))
-    low = A.indices <= rows
-    V, R, C = matrix(A.data[low].astype(np.float64)), matrix(rows[low]), matrix(A.indices[low].astype(np.int64))
-    uplo = "U" if A.has_sorted_indices else "L"
-    S = spmatrix(V, C, R, size=(n, n)) if uplo == "U" else spmatrix(V, R, C, size=(n, n))
+    up = A.indices >= rows
+    V, R, C = matrix(A.data[up].astype(np.float64)), matrix(rows[up]), matrix(A.indices[up].astype(np.int64))
+    uplo = "L" if A.has_sorted_indices else "U"
+    S = spmatrix(V, C, R, size=(n, n)) if uplo == "L" else spmatrix(V, R, C, size=(n, n))
     saved = dict(cholmod.options)  # cvxopt's options are global: leave them as found
     # nmethods=1 takes the given order as it is; by default CHOLMOD also tries AMD, which on the hand's
     # free blocks triples the analysis time to save 8 % of the fill.
@@ -174,7 +175,7 @@ class Factorization:
     Parameters
     ----------
     A : (n, n) sparse, symmetric positive definite
-        The matrix (or its lower triangle, see ``lower``); only its values at
+        The matrix (or its upper triangle, see ``upper``); only its values at
         factorization time matter.
     backend : {"cholmod", "superlu"}
         ``"cholmod"`` is CHOLMOD's sparse Cholesky: simplicial LDL' for
@@ -218,13 +219,13 @@ class Factorization:
         instead of factoring when the analysis counts fewer operations than
         ``min_flops`` or at least ``max_flops`` (:func:`factorize` returns
         None then); ignored elsewhere.
-    lower : bool
-        ``A`` holds only the lower triangle of the symmetric matrix (its
-        entries at or left of the diagonal), all that CHOLMOD reads: such
-        blocks are taken, read and factored faster (bbbunny's 354 free
-        blocks of the box solver: 2.1 s against 2.7 s in all). SuperLU gets
-        the whole matrix made from it; :meth:`product` multiplies by the
-        whole matrix either way.
+    upper : bool
+        ``A`` holds only the upper triangle of the symmetric matrix (its
+        entries on and right of the diagonal), all that CHOLMOD reads (see
+        :class:`.cholmod.Factor`): such blocks are taken, read and factored
+        faster (bbbunny's 354 free blocks of the box solver: 1.8 s against
+        2.4 s in all). SuperLU gets the whole matrix made from it;
+        :meth:`product` multiplies by the whole matrix either way.
 
     Raises
     ------
@@ -234,12 +235,12 @@ class Factorization:
 
     def __init__(self, A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural_order: bool = False,
                  mode: str | None = None, min_flops: float | None = None, max_flops: float | None = None,
-                 postordered: bool = False, lower: bool = False):
+                 postordered: bool = False, upper: bool = False):
         if backend not in BACKENDS:
             raise SolverError(f"linear-algebra backend must be one of {BACKENDS}, got {backend!r}")
         self.A = sp.csr_matrix(A)
-        self.lower = lower
-        self._diagonal = None  # A's, for products from the lower triangle (made on first use)
+        self.upper = upper
+        self._diagonal = None  # A's, for products from the upper triangle (made on first use)
         self.n = self.A.shape[0]
         self.backend = backend
         self.refine = refine
@@ -252,7 +253,7 @@ class Factorization:
             return
         if backend == "cholmod":
             if mode is None:
-                nnz = 2 * self.A.nnz - self.n if lower else self.A.nnz  # an SPD matrix's diagonal is stored
+                nnz = 2 * self.A.nnz - self.n if upper else self.A.nnz  # an SPD matrix's diagonal is stored
                 mode = "simplicial" if nnz <= SIMPLICIAL_MAX_ROW_NNZ * self.n else "supernodal"
             elif mode not in ("simplicial", "supernodal"):
                 raise SolverError(f"CHOLMOD mode must be 'simplicial' or 'supernodal', got {mode!r}")
@@ -275,12 +276,12 @@ class Factorization:
                 raise SolverError(f"LU factorization failed ({exc}); the matrix is singular") from exc
 
     def whole(self) -> sp.csr_matrix:
-        """The symmetric matrix, both triangles (made from ``A`` where that holds the lower one)."""
-        return symmetric_from_lower(self.A) if self.lower else self.A
+        """The symmetric matrix, both triangles (made from ``A`` where that holds the upper one)."""
+        return symmetric_from_upper(self.A) if self.upper else self.A
 
     def product(self, X: np.ndarray) -> np.ndarray:
         """The symmetric matrix times ``X (n,)`` or ``(n, k)``."""
-        if not self.lower:
+        if not self.upper:
             return self.A @ X
         if self._diagonal is None:
             self._diagonal = self.A.diagonal()
@@ -340,21 +341,21 @@ class Factorization:
         return X
 
 
-def symmetric_from_lower(L: sp.spmatrix) -> sp.csr_matrix:
-    """The symmetric matrix whose lower triangle (diagonal included) is ``L (n, n)``'s, rows sorted."""
-    L = sp.csr_matrix(L)
-    A = (L + sp.tril(L, -1, format="csr").T).tocsr()
+def symmetric_from_upper(U: sp.spmatrix) -> sp.csr_matrix:
+    """The symmetric matrix whose upper triangle (diagonal included) is ``U (n, n)``'s, rows sorted."""
+    U = sp.csr_matrix(U)
+    A = (U + sp.triu(U, 1, format="csr").T).tocsr()
     A.sort_indices()
     return A
 
 
-def symmetric_product(L: sp.csr_matrix, X: np.ndarray, diagonal: np.ndarray | None = None) -> np.ndarray:
-    """``A X`` for the symmetric ``A`` whose lower triangle is ``L (n, n)``'s, without forming ``A``.
+def symmetric_product(U: sp.csr_matrix, X: np.ndarray, diagonal: np.ndarray | None = None) -> np.ndarray:
+    """``A X`` for the symmetric ``A`` whose upper triangle is ``U (n, n)``'s, without forming ``A``.
 
-    ``diagonal`` is ``L``'s, where the caller keeps it (it costs about a product to extract).
+    ``diagonal`` is ``U``'s, where the caller keeps it (it costs about a product to extract).
     """
-    d = L.diagonal() if diagonal is None else diagonal
-    return L @ X + L.T @ X - (d[:, None] * X if np.ndim(X) == 2 else d * X)
+    d = U.diagonal() if diagonal is None else diagonal
+    return U @ X + U.T @ X - (d[:, None] * X if np.ndim(X) == 2 else d * X)
 
 
 def conjugate_gradients(apply, b: np.ndarray, x0: np.ndarray, precondition, rtol: float,
@@ -429,26 +430,26 @@ class PrincipalBlocks:
             self.perm = np.argsort(self.rank)
             self._A = sp.csr_matrix(A[self.perm][:, self.perm])
         self._A.sort_indices()
-        self._lower = None  # the lower triangle of _A, made on first use
+        self._upper = None  # the upper triangle of _A, made on first use
 
-    def _matrix(self, lower: bool) -> sp.csr_matrix:
-        if not lower:
+    def _matrix(self, upper: bool) -> sp.csr_matrix:
+        if not upper:
             return self._A
-        if self._lower is None:
-            self._lower = sp.tril(self._A, format="csr")
-            self._lower.sort_indices()
-        return self._lower
+        if self._upper is None:
+            self._upper = sp.triu(self._A, format="csr")
+            self._upper.sort_indices()
+        return self._upper
 
-    def take(self, mask: np.ndarray, lower: bool = False) -> tuple[np.ndarray, sp.csr_matrix]:
+    def take(self, mask: np.ndarray, upper: bool = False) -> tuple[np.ndarray, sp.csr_matrix]:
         """``(idx, A[idx][:, idx])`` for the rows where ``mask (n,)`` holds, ``idx`` sorted by ``rank``.
 
         The block has sorted rows (CHOLMOD reads them a third faster) and,
         with a rank, can be factored with ``natural_order=True``. With
-        ``lower``, only the block's lower triangle (``lower`` of
+        ``upper``, only the block's upper triangle (``upper`` of
         :class:`Factorization`): its rows come in the same order, so it is
-        the lower triangle of a triangle's block, half the entries to take.
+        the upper triangle of a triangle's block, half the entries to take.
         """
-        A = self._matrix(lower)
+        A = self._matrix(upper)
         if self.perm is None:
             idx = np.flatnonzero(mask)
             return idx, A[idx][:, idx]
@@ -456,16 +457,16 @@ class PrincipalBlocks:
         return self.perm[pos], A[pos][:, pos]  # increasing positions keep the rows sorted
 
     def take_stacked(self, masks: np.ndarray,
-                     lower: bool = False) -> tuple[np.ndarray, np.ndarray, sp.csr_matrix]:
+                     upper: bool = False) -> tuple[np.ndarray, np.ndarray, sp.csr_matrix]:
         """The blocks of every column of ``masks (n, k)`` in one block-diagonal matrix: ``(rows, cols, B)``.
 
-        Block ``c`` is :meth:`take` of ``masks[:, c]`` (and ``lower``); row ``s`` of ``B`` is
+        Block ``c`` is :meth:`take` of ``masks[:, c]`` (and ``upper``); row ``s`` of ``B`` is
         row ``rows[s]`` of ``A`` in block ``cols[s]``. The blocks' arrays are
         joined as they are (sorted, canonical): on the hand's coupled solve
         about half the time of ``scipy.sparse.block_diag``, which converts
         them to triplets and sorts them again.
         """
-        taken = [self.take(masks[:, c], lower) for c in range(masks.shape[1])]
+        taken = [self.take(masks[:, c], upper) for c in range(masks.shape[1])]
         if not taken:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), sp.csr_matrix((0, 0))
         sizes = np.array([idx.size for idx, _ in taken], dtype=np.int64)
@@ -484,7 +485,7 @@ class PrincipalBlocks:
 def factorize(A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural_order: bool = False,
               mode: str | None = None, min_flops: float | None = None,
               max_flops: float | None = None, postordered: bool = False,
-              lower: bool = False) -> Factorization | None:
+              upper: bool = False) -> Factorization | None:
     """Factorize a sparse SPD matrix; see :class:`Factorization`.
 
     None where ``min_flops`` or ``max_flops`` declined the factorization (a cheaper method is at hand for such
@@ -492,6 +493,6 @@ def factorize(A: sp.spmatrix, backend: str = "cholmod", refine: int = 1, natural
     """
     try:
         return Factorization(A, backend=backend, refine=refine, natural_order=natural_order, mode=mode,
-                             min_flops=min_flops, max_flops=max_flops, postordered=postordered, lower=lower)
+                             min_flops=min_flops, max_flops=max_flops, postordered=postordered, upper=upper)
     except direct.Declined:
         return None

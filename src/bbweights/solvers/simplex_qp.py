@@ -95,12 +95,12 @@ class _ColumnBlocks:
     def factor(self, free: np.ndarray, columns: np.ndarray) -> int:
         """Factor the blocks of ``free (n, m)``'s ``columns``, now this group's; returns how many are non-empty."""
         self.columns = np.asarray(columns)
-        self.rows, self.cols, A = self.principal.take_stacked(free[:, self.columns], lower=True)
+        self.rows, self.cols, A = self.principal.take_stacked(free[:, self.columns], upper=True)
         # Supernodal in 2-D too: with about 10 conjugate-gradient steps per factorization, the faster
         # factorization outweighs simplicial LDL' solves being faster (woody-cage-2d 1.59 to 1.64 s against
         # 1.69 to 1.76 s, woody-points-2d 1.23 to 1.24 against 1.31 to 1.33, alternating).
         self.factorization = factorize(A, backend=self.backend, natural_order=self.principal.rank is not None,
-                                       postordered=True, mode="supernodal", lower=True)
+                                       postordered=True, mode="supernodal", upper=True)
         return int(np.unique(self.cols).size)
 
     def weigh(self, X: np.ndarray) -> np.ndarray:
