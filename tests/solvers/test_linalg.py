@@ -256,13 +256,18 @@ def test_principal_blocks_are_the_submatrices_in_the_given_order(with_rank):
                                    atol=1e-10 * np.abs(np.linalg.solve(sub.toarray(), b)).max())
 
 
-@pytest.mark.parametrize("with_rank", [True, False])
-def test_stacked_principal_blocks_are_the_blocks_on_a_diagonal(with_rank):
-    rng = np.random.default_rng(8)
+def blocks_and_masks(seed: int, with_rank: bool, fractions: list[float]):
+    """PrincipalBlocks of the biharmonic block (a random order or none) and random masks, one column per fraction."""
+    rng = np.random.default_rng(seed)
     A = biharmonic_block()
     n = A.shape[0]
     blocks = PrincipalBlocks(A, rng.permutation(n) if with_rank else None)
-    masks = rng.random((n, 4)) < [0.3, 0.0, 0.6, 1.0]  # an empty block among them
+    return blocks, rng.random((n, len(fractions))) < fractions
+
+
+@pytest.mark.parametrize("with_rank", [True, False])
+def test_stacked_principal_blocks_are_the_blocks_on_a_diagonal(with_rank):
+    blocks, masks = blocks_and_masks(8, with_rank, [0.3, 0.0, 0.6, 1.0])  # an empty block among them
     rows, cols, B = blocks.take_stacked(masks)
     taken = [blocks.take(masks[:, c]) for c in range(4)]
     np.testing.assert_array_equal(rows, np.concatenate([idx for idx, _ in taken]))
@@ -277,11 +282,7 @@ def test_stacked_principal_blocks_are_the_blocks_on_a_diagonal(with_rank):
 
 @pytest.mark.parametrize("with_rank", [True, False])
 def test_upper_blocks_are_the_upper_triangles_of_the_blocks(with_rank):
-    rng = np.random.default_rng(11)
-    A = biharmonic_block()
-    n = A.shape[0]
-    blocks = PrincipalBlocks(A, rng.permutation(n) if with_rank else None)
-    masks = rng.random((n, 3)) < [0.3, 0.7, 1.0]
+    blocks, masks = blocks_and_masks(11, with_rank, [0.3, 0.7, 1.0])
     for c in range(3):
         idx, sub = blocks.take(masks[:, c])
         idx_u, up = blocks.take(masks[:, c], upper=True)
