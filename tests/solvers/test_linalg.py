@@ -185,6 +185,12 @@ def test_large_matrices_are_ordered_by_nested_dissection(monkeypatch):
     # and fills less than with its own AMD on this 3-D grid.
     assert nd.permutation()[-1] == perm[-1]
     assert not np.array_equal(nd.permutation(), amd_perm)
+    # Its upper triangle alone is as dense for the rule (both triangles count), so it is ordered alike even
+    # where the triangle's own entries per row fall below the rule's threshold.
+    U = sp.triu(A, format="csr")
+    with monkeypatch.context() as patch:
+        patch.setattr(linalg, "NESTED_DISSECTION_MIN_ROW_NNZ", 0.5 * (A.nnz + U.nnz) / A.shape[0])
+        np.testing.assert_array_equal(factorize(U, upper=True).permutation(), nd.permutation())
     B = np.random.default_rng(4).standard_normal(A.shape[0])
     ref = spla.spsolve(A.tocsc(), B)
     np.testing.assert_allclose(nd.solve(B), ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())

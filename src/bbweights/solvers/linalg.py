@@ -252,8 +252,8 @@ class Factorization:
         if self.n == 0:
             return
         if backend == "cholmod":
+            nnz = 2 * self.A.nnz - self.n if upper else self.A.nnz  # both triangles (an SPD diagonal is stored)
             if mode is None:
-                nnz = 2 * self.A.nnz - self.n if upper else self.A.nnz  # an SPD matrix's diagonal is stored
                 mode = "simplicial" if nnz <= SIMPLICIAL_MAX_ROW_NNZ * self.n else "supernodal"
             elif mode not in ("simplicial", "supernodal"):
                 raise SolverError(f"CHOLMOD mode must be 'simplicial' or 'supernodal', got {mode!r}")
@@ -261,7 +261,7 @@ class Factorization:
             order = None
             if natural_order:
                 order = np.arange(self.n)
-            elif self.n >= NESTED_DISSECTION_MIN_ROWS and self.A.nnz > NESTED_DISSECTION_MIN_ROW_NNZ * self.n:
+            elif self.n >= NESTED_DISSECTION_MIN_ROWS and nnz > NESTED_DISSECTION_MIN_ROW_NNZ * self.n:
                 order = nested_dissection(self.whole())
             simplicial = self.mode == "simplicial"
             self._cholmod = (direct.Factor(self.A, order, simplicial, min_flops, max_flops,
