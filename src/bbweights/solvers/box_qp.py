@@ -110,6 +110,24 @@ slow, not the certificate. None of these moved it faster:
 - A coarser TetGen mesh as a start ('pY' instead of 'pq2Y': 4,300 of 5,725
   vertices, the surface's): 802 steps there, and 398 to 402 on the fine
   mesh from its harmonic extension, against 354.
+- Starting with the entries free where the harmonic weight (one Laplacian
+  solve) exceeds 1e-2 .. 1e-4, or those and the unconstrained start's
+  positive ones: bbbunny 327 to 352 steps against 354, but the hand 232 to
+  243 against 219 and woody-points 175 to 181 against 171.
+- Fixing a free entry that went negative only if its gradient at the
+  clipped iterate also says so (``g + H (clip(x) - x)``): bbbunny 329 steps
+  against 354 but slower (larger blocks: 2.10 against 1.97 s), the hand 216
+  against 219; with the
+  same test for the fixed entries' multipliers too, bbbunny's columns cycle
+  (3,300 steps with the fallback).
+
+Where the churn is (bbbunny's column 5, against its final weights): at
+each of its first 20 steps 560 to 1,380 entries change sides, about as many
+fixed as freed, while the free set grows from 1,671 to 3,856. Those fixed are not
+only at the support's edge: at step 10, 56 % of them weigh 1e-4 to 1e-2 at
+the optimum and 42 % lie three or more rings inside the support, driven
+negative by a solve whose free set is wrong elsewhere (the biharmonic
+solution oscillates).
 
 Where the certified gap is loose: late in a column it is about ten times the
 true distance to the optimum (the hand's widest column: 1.1e-5 against
@@ -117,6 +135,13 @@ true distance to the optimum (the hand's widest column: 1.1e-5 against
 multipliers absorbed through ``H^-1``; a tighter certificate would save about
 4 of those 22 steps. Stopping at ``gap_tol = 9e-7`` instead of ``5e-7`` saves
 only 1 to 4 % of the steps on the 3-D cases.
+
+On bbbunny's column 5 it is a hundred times the true distance (8.0e-5
+against 7.6e-7 at step 25 of 37), which falls below ``gap_tol`` at step 27,
+ten steps before the certificate does. Projected dual ascent from the
+certificate's multipliers (exact line searches, one solve with ``H`` each)
+does not close it: 40 such steps took the certificate at step 29 from
+1.6e-5 to 5.0e-6, the true distance being 2.5e-7.
 """
 from __future__ import annotations
 

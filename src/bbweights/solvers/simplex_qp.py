@@ -49,6 +49,17 @@ coupled one in 2,683 of 11,604 entries); eliminating the
 row sums instead (one free entry per row expressed by the others, then one
 sparse Cholesky per step of the remaining 11,000 unknowns, 70 to 140
 non-zeros per row): 20 steps, 0.27 s per factorization, 6.1 s.
+
+Also not better, measured with two processes: starting bbbunny-tetgen-3d
+from the per-handle solution, normalized, takes 25 steps instead of 31 and
+the hand 17 instead of 19, but the per-handle solve costs more than the
+steps saved; giving the conjugate gradients a fifth of the warm start's
+residual to reach instead of a tenth: bbbunny 30 steps instead of 31, the
+hand 21 instead of 19 (3.68 against 3.33 s); handing the parent's group a
+tenth or a fifth less work (it also runs the conjugate gradients): bbbunny
+4.89 to 5.30 s against 4.47 to 4.49 s. No column's free set stays the same
+from one step to the next (bbbunny, the hand, woody-cage), so no block's
+factorization could be kept.
 """
 from __future__ import annotations
 
