@@ -430,15 +430,9 @@ class PrincipalBlocks:
             self.perm = np.argsort(self.rank)
             self._A = sp.csr_matrix(A[self.perm][:, self.perm])
         self._A.sort_indices()
-        self._upper = None  # the upper triangle of _A, made on first use
-
-    def _matrix(self, upper: bool) -> sp.csr_matrix:
-        if not upper:
-            return self._A
-        if self._upper is None:
-            self._upper = sp.triu(self._A, format="csr")
-            self._upper.sort_indices()
-        return self._upper
+        # Made here, before the solvers fork their workers, which then share it instead of each making its own.
+        self._upper = sp.triu(self._A, format="csr")
+        self._upper.sort_indices()
 
     def take(self, mask: np.ndarray, upper: bool = False) -> tuple[np.ndarray, sp.csr_matrix]:
         """``(idx, A[idx][:, idx])`` for the rows where ``mask (n,)`` holds, ``idx`` sorted by ``rank``.
@@ -449,7 +443,7 @@ class PrincipalBlocks:
         :class:`Factorization`): its rows come in the same order, so it is
         the upper triangle of a triangle's block, half the entries to take.
         """
-        A = self._matrix(upper)
+        A = self._upper if upper else self._A
         if self.perm is None:
             idx = np.flatnonzero(mask)
             return idx, A[idx][:, idx]
