@@ -190,3 +190,90 @@ def test_weighing_the_preconditioner_by_the_iterate_saves_conjugate_gradient_ite
     for r in (weighted, equal):
         assert r.success and r.objective.sum() <= obj + 1e-7 * abs(obj)
     assert weighted.cg_iterations[0] < 0.7 * equal.cg_iterations[0]
+
+
+def test_the_gap_probe_bounds_each_columns_term_from_below():
+    from bbweights.solvers.simplex_qp import _GapProbe
+
+    rng = np.random.default_rng(11)
+    A = rng.normal(size=(30, 30))
+    H = A @ A.T + 30 * np.eye(30)
+    delta0 = rng.normal(size=(30, 4))
+    probe = _GapProbe(delta0, np.linalg.solve(H, delta0), step=1)
+    term = lambda D: float(np.sum(D * np.linalg.solve(H, D)))  # noqa: E731
+    assert probe.energy == pytest.approx(term(delta0), rel=1e-12)
+    assert probe.bound(delta0) == pytest.approx(term(delta0), rel=1e-12)  # tight on the probe itself
+    for scale in (1e-3, 1e-1, 1.0, 10.0):
+        delta = delta0 + scale * rng.normal(size=delta0.shape)
+        assert probe.bound(delta) <= term(delta) * (1 + 1e-12)
+    near = delta0 + 1e-3 * rng.normal(size=delta0.shape)
+    assert probe.bound(near) >= 0.99 * term(near)
+
+
+def test_the_gap_bound_spares_solves_and_the_answer_is_still_certified(monkeypatch):
+    # A lower bound of the gap from the last solves (made afresh every GAP_PROBE_STEPS steps) spares
+    # the gap's solves with H at steps that cannot stop; the answer is certified all the same.
+    import bbweights.solvers.simplex_qp as simplex
+
+    solves = []
+    real = simplex._ColumnBlocks.inverse
+    monkeypatch.setattr(simplex._ColumnBlocks, "inverse", lambda self, D: solves.append(1) or real(self, D))
+    H = grid_biharmonic(20, 18, 1e-2)
+    F = np.random.default_rng(6).normal(size=(360, 6)) * 2
+    _, obj = clarabel_coupled(H, F)
+    runs = {}
+    for bound in (True, False):
+        solves.clear()
+        runs[bound] = (solve_simplex_qp(H, F, workers=1, gap_bound=bound), len(solves))
+    (with_bound, n_with), (plain, n_plain) = runs[True], runs[False]
+    assert n_plain == plain.iterations[0] and n_with < 0.7 * n_plain
+    assert abs(int(with_bound.iterations[0]) - int(plain.iterations[0])) <= 1
+    for r in (with_bound, plain):
+        assert r.success and r.duality_gap.max() <= 1e-7
+        assert r.objective.sum() <= obj + 1e-7 * abs(obj)
+
+
+def test_the_parent_and_its_workers_run_one_blas_thread_while_the_workers_live(monkeypatch):
+    import bbweights.solvers.simplex_qp as simplex
+    from threadpoolctl import threadpool_info
+
+    from bbweights.solvers.linalg import PrincipalBlocks, factorize
+
+    def threads(self=None):
+        return sorted({lib["num_threads"] for lib in threadpool_info() if lib["internal_api"] == "openblas"})
+    monkeypatch.setattr(simplex._ColumnBlocks, "blas_threads", threads, raising=False)  # forked with the class
+    before = threads()
+    H = sp.csr_matrix(grid_biharmonic(8, 7, 1e-2))
+    with simplex._SplitBlocks(PrincipalBlocks(H, None), factorize(H), [np.array([0]), np.array([1])], "cholmod",
+                              H.shape[0]) as blocks:
+        assert blocks._all("blas_threads") == [[1], [1]]  # this process, then the worker
+    assert threads() == before
+
+
+def test_a_step_of_the_multipliers_reaches_the_workers_primal_with_the_next_request():
+    # advance() makes no round trip of its own: the forked group gets it with the next call. Followed
+    # through start, schur, advance and primal, two processes give one process's primal iterate.
+    from bbweights.solvers.linalg import PrincipalBlocks, factorize
+    from bbweights.solvers.simplex_qp import _SplitBlocks
+
+    H = sp.csr_matrix(grid_biharmonic(8, 7, 1e-2))
+    n, m = H.shape[0], 3
+    rng = np.random.default_rng(12)
+    F, lam, p = rng.normal(size=(n, m)), rng.normal(size=n), rng.normal(size=n)
+    free = rng.random((n, m)) < 0.7
+    primals = []
+    for groups in ([np.arange(m)], [np.array([0]), np.array([1, 2])]):
+        with _SplitBlocks(PrincipalBlocks(H, None), factorize(H), groups, "cholmod", n) as blocks:
+            blocks.factor(free)
+            blocks.start(F, lam)
+            blocks.schur(p)
+            blocks.advance(0.5)
+            blocks.schur(p)
+            blocks.advance(-0.25)
+            primals.append(blocks.primal())
+    np.testing.assert_allclose(primals[1], primals[0], rtol=1e-10, atol=1e-12)
+    # The primal iterate is -blockdiag(H_jj^-1) (f_j + lam + 0.25 p) on each column's free entries.
+    for j in range(m):
+        idx = np.flatnonzero(free[:, j])
+        x = -np.linalg.solve(H[idx][:, idx].toarray(), F[idx, j] + lam[idx] + 0.25 * p[idx])
+        np.testing.assert_allclose(primals[0][idx, j], x, rtol=1e-8, atol=1e-10)

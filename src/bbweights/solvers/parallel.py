@@ -39,10 +39,15 @@ def column_workers(requested: int | None, m: int, work: int) -> int:
     return min(os.cpu_count() or 1, m) if work > MIN_PARALLEL_WORK else 1
 
 
-def _one_blas_thread() -> None:
+def one_blas_thread():
+    """Limit this process's BLAS libraries to one thread each, where processes share the cores.
+
+    Returns threadpoolctl's limiter, a context manager that restores the
+    previous limits on exit (a worker that never exits need not use it).
+    """
     from threadpoolctl import threadpool_limits
 
-    threadpool_limits(1)
+    return threadpool_limits(1)
 
 
 def _run(j: int):
@@ -72,7 +77,7 @@ def map_columns(task: Callable[[int], R], order: Iterable[int], workers: int) ->
     _TASK = task
     try:
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
-                                 initializer=_one_blas_thread) as pool:
+                                 initializer=one_blas_thread) as pool:
             futures = {pool.submit(_run, j): j for j in order}
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()

@@ -28,6 +28,20 @@ afterwards, so a step of ``k`` iterations costs ``k + 1`` solves per group
 9.3 to 9.9 s (alternating runs, two processes), the same 20 steps and 197
 iterations to the same objective.
 
+The duality gap needs one solve with ``H`` per column; at steps where a
+lower bound of the gap (Cauchy-Schwarz on the last such solves, made afresh
+every ``GAP_PROBE_STEPS`` steps) already rules the stop out, they are
+spared, as in the per-handle solver. While the workers live, every
+process's BLAS runs one thread: numpy's OpenBLAS in the parent otherwise
+kept a second thread spinning on the core the worker needed. With the two,
+against 72551fe (two processes, one run after the other): the 20,034-vertex
+2-D character of the scaling benchmark 9.6 to 10.3 s against 13.0 to
+14.4 s (the same 59 steps and 204 conjugate-gradient iterations), 50,269
+vertices 33.6 against 47.3 s, the 49,885-vertex 3-D limb 31.1 against
+35.7 s; on the shared cases, where neither costs much, the times stay
+within this machine's noise (bbbunny 5.4 to 6.3 s against 5.3 to 6.3 s,
+one more CG iteration).
+
 The preconditioner is ``sum_j E_j W_j H_jj W_j E_j'``, where the diagonal
 ``W_j`` weigh each free entry by the last iterate's value of it (at least
 ``PRECONDITIONER_FLOOR``), divided by its row's sum of weights. With equal
@@ -72,8 +86,14 @@ import scipy.sparse as sp
 
 from .box_qp import Progress
 from .linalg import PrincipalBlocks, conjugate_gradients, factorize
-from .parallel import column_workers
+from .parallel import column_workers, one_blas_thread
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
+
+# The duality gap's solves with H are made afresh at least every this many steps, even where the lower
+# bound from the last ones rules the stop out: that bound also sets the inner solves' tolerance, and it
+# loosens as the multipliers move on (on the 10,196-vertex 2-D character: within 0.96 to 0.99 of the gap
+# one step later, 0.85 to 0.94 four steps later, 0.5 to 0.8 eight steps later).
+GAP_PROBE_STEPS = 3
 
 # The preconditioner's smallest weight of a free entry (the weights being the iterate's values, in [0, 1]).
 # On woody-points-2d 1e-2 took 157 CG iterations, 1e-3 88, 1e-4 85 and 1e-6 86.
@@ -153,24 +173,32 @@ class _ColumnBlocks:
         w = self.weights
         return np.bincount(self.rows, weights=w * self.factorization.product(w * v[self.rows]), minlength=self.n)
 
-    def inverse_energy(self, D: np.ndarray) -> float:
-        """``sum_j d_j' H^{-1} d_j`` over the group's columns ``d_j`` of ``D (n, m)`` (the duality gap's term)."""
+    def inverse(self, D: np.ndarray) -> np.ndarray:
+        """``H^{-1} d_j`` for the group's columns ``d_j`` of ``D (n, m)``: ``(n, len(columns))`` (the gap's solves)."""
         D = D[:, self.columns]
         if not D.size:
-            return 0.0
+            return D
         # Unrefined, as in BoxQP's gap: the factor's error changes the term by about 1e-6 of itself
         # (cond(H) times the rounding), and the term is a part of the gap.
-        return float(np.sum(D * self.H_factor.solve(D, refine=0)))
+        return self.H_factor.solve(D, refine=0)
+
+    def inverse_energy(self, D: np.ndarray) -> float:
+        """``sum_j d_j' H^{-1} d_j`` over the group's columns ``d_j`` of ``D (n, m)`` (the duality gap's term)."""
+        return float(np.sum(D[:, self.columns] * self.inverse(D)))
 
 
 def _serve(conn, group: _ColumnBlocks) -> None:
     """A forked worker's loop: run ``(method, args)`` requests on ``group`` until told to stop (None)."""
+    one_blas_thread()  # the processes share the cores (see _SplitBlocks)
     while True:
         msg = conn.recv()
         if msg is None:
             return
         try:
-            conn.send((True, getattr(group, msg[0])(*msg[1])))
+            out = None
+            for name, args in msg:  # calls that return nothing, then the one whose result is asked for
+                out = getattr(group, name)(*args)
+            conn.send((True, out))
         except Exception as exc:  # handed to the parent, which raises it
             conn.send((False, exc))
 
@@ -180,6 +208,10 @@ class _SplitBlocks:
 
     Each call goes to every group at once, the forked ones first, so the
     groups work side by side; sums over columns are summed over the groups.
+    While the workers live, each process's BLAS (CHOLMOD's, numpy's) runs
+    one thread: left at one per core in every process, they took turns on
+    the cores (the 20,034-vertex 2-D character: 13.4 to 15.5 s against 8.1
+    to 10.0 s).
     At each :meth:`factor` the columns are dealt out afresh, by their free
     entries (the supports change size as the solve goes on: on the hand the
     groups dealt out once ended 17 % apart). The workers are forked once,
@@ -190,6 +222,7 @@ class _SplitBlocks:
         self.groups = [_ColumnBlocks(principal, H_factor, g, backend, n) for g in groups]
         self.m = sum(len(g) for g in groups)
         self.links, self.procs = [], []
+        self._queued = []  # calls for the workers that return nothing, sent with the next request
         ctx = mp.get_context("fork")
         for group in self.groups[1:]:
             here, there = ctx.Pipe()
@@ -197,11 +230,13 @@ class _SplitBlocks:
             proc.start()
             self.links.append(here)
             self.procs.append(proc)
+        self._limits = one_blas_thread() if self.procs else None  # restored by close()
 
     def _each(self, name: str, args: list[tuple]) -> list:
         """``group.name(*args[k])`` on every group ``k``, side by side; the results in group order."""
         for link, a in zip(self.links, args[1:]):
-            link.send((name, a))
+            link.send(self._queued + [(name, a)])
+        self._queued = []
         out = [getattr(self.groups[0], name)(*args[0])]
         for link in self.links:
             ok, value = link.recv()
@@ -231,7 +266,10 @@ class _SplitBlocks:
         return sum(self._all("schur", p))
 
     def advance(self, alpha: float) -> None:
-        self._all("advance", alpha)
+        # No round trip of its own: the workers get it with the next request (bbbunny's 318
+        # conjugate-gradient iterations spent 0.17 of 5.2 s on those round trips, profiled).
+        self.groups[0].advance(alpha)
+        self._queued.append(("advance", (alpha,)))
 
     def primal(self) -> np.ndarray:
         X = np.empty((self.groups[0].n, self.m))
@@ -241,6 +279,12 @@ class _SplitBlocks:
 
     def energy(self, v: np.ndarray) -> np.ndarray:
         return sum(self._all("energy", v))
+
+    def inverse(self, D: np.ndarray) -> np.ndarray:
+        Y = np.empty_like(D)
+        for group, part in zip(self.groups, self._all("inverse", D)):
+            Y[:, group.columns] = part
+        return Y
 
     def inverse_energy(self, D: np.ndarray) -> float:
         return sum(self._all("inverse_energy", D))
@@ -265,6 +309,9 @@ class _SplitBlocks:
                 proc.join()
             link.close()
         self.links, self.procs = [], []
+        if self._limits is not None:
+            self._limits.restore_original_limits()
+            self._limits = None
 
 
 def _column_groups(sizes: np.ndarray, workers: int) -> list[np.ndarray]:
@@ -297,6 +344,27 @@ def _schur_solve(blocks: _SplitBlocks, F, X, lam0, rtol, maxiter):
     return lam, blocks.primal(), it
 
 
+class _GapProbe:
+    """The solves ``s_j = H^-1 delta_j`` of one duality gap, for lower bounds of later gaps' terms.
+
+    By Cauchy-Schwarz in the ``H`` inner product, ``d' H^-1 d >= (d's)^2 / (s'Hs)`` for any ``s``, and
+    ``s_j'H s_j = delta_j's_j``: with the last solves as ``s``, a later gap's term is bounded from below
+    without a solve.
+    """
+
+    def __init__(self, delta: np.ndarray, S: np.ndarray, step: int):
+        self.S, self.step = S, step
+        self.energies = np.einsum("ij,ij->j", delta, S)  # delta_j' H^-1 delta_j
+        self.energy = float(self.energies.sum())
+
+    def bound(self, delta: np.ndarray) -> float:
+        """A lower bound of ``sum_j delta_j' H^-1 delta_j`` for ``delta (n, m)``."""
+        dots = np.einsum("ij,ij->j", delta, self.S)
+        use = self.energies > 0
+        with np.errstate(over="ignore"):
+            return float(np.sum(dots[use] ** 2 / self.energies[use]))
+
+
 def _onto_simplex(X: np.ndarray) -> np.ndarray:
     """``X (n, m)`` clipped at zero, each row divided by its sum: a feasible point.
 
@@ -323,20 +391,29 @@ def coupled_duality_gap(H: sp.spmatrix, inverse_energy: Callable[[np.ndarray], f
 
     ``inverse_energy(D)`` returns ``sum_j d_j' H^-1 d_j`` over the columns of ``D (n, m)``.
     """
+    Xf, primal, partial, delta, G = _coupled_gap_terms(H, F, X, lam)
+    return Xf, primal, max(partial + 0.5 * inverse_energy(delta), 0.0), G
+
+
+def _coupled_gap_terms(H, F, X, lam):
+    """``(Xf, primal, partial, delta, G)`` of :func:`coupled_duality_gap`.
+
+    The gap is ``partial + 1/2 sum_j delta_j' H^-1 delta_j``.
+    """
     HX = H @ X
     G = HX + F + lam[:, None]
     delta = np.where((X <= 0) & (G >= 0), 0.0, G)
-    dual = -0.5 * np.sum(X * HX) + np.sum(X * delta) - 0.5 * inverse_energy(delta) - lam.sum()
     Xf = _onto_simplex(X)
     primal = float(quadratic_objective(H, F, Xf).sum())
-    return Xf, primal, max(primal - dual, 0.0), G
+    partial = primal - (-0.5 * np.sum(X * HX) + np.sum(X * delta) - lam.sum())
+    return Xf, primal, partial, delta, G
 
 
 def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 300,
                      tol_x: float = 1e-9, kkt_tol: float = 1e-8, gap_tol: float = 1e-7,
                      offset: float = 0.0, cg_rtol: float = 1e-13, cg_rtol_loose: float = 0.1,
                      cg_rtol_gap: float = 1.0, linear_solver: str = "cholmod", workers: int | None = None,
-                     progress: Progress | None = None) -> QPResult:
+                     gap_bound: bool = True, progress: Progress | None = None) -> QPResult:
     """Solve the coupled partition-of-unity QP (see module docstring).
 
     Parameters
@@ -386,6 +463,10 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         every core when the problem is large enough
         (:func:`~bbweights.solvers.parallel.column_workers`), 1 works in this
         process only.
+    gap_bound : bool
+        Spare the duality gap's solves with ``H`` (one per column) at steps
+        where a lower bound of the gap, from the last solves, already exceeds
+        ``gap_tol``.
     progress : callable(done, total, message) or None
         Called after each active-set iteration (total is ``max_iter``).
 
@@ -424,6 +505,13 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         gap = np.inf
         tight = False  # inner solves to cg_rtol only, once the sets met a fixed point through a loose one
         cg = 0
+        probe = None  # the last gap's solves, for lower bounds of the gaps that follow
+        exact = True  # whether gap is certified (or a lower bound)
+
+        def certified(partial, delta):
+            nonlocal probe
+            probe = _GapProbe(delta, blocks.inverse(delta), it)
+            return max(partial + 0.5 * probe.energy, 0.0)
         for it in range(1, max_iter + 1):
             free = ~fixed
             nfac += blocks.factor(free)
@@ -432,8 +520,15 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
             rtol = cg_rtol if tight else float(np.clip(cg_rtol_gap * gap, cg_rtol, cg_rtol_loose))
             lam, X, k = _schur_solve(blocks, F, X, lam, rtol, 10 * n)
             cg += k
-            _, primal, gap_abs, G = coupled_duality_gap(H, blocks.inverse_energy, F, X, lam)
-            gap = gap_abs / max(abs(primal + offset), np.finfo(float).tiny)
+            # The gap's solves with H are spared while a lower bound of the gap, from the last solves,
+            # already exceeds the tolerance (as in BoxQP); the bound then sets the next inner tolerance.
+            _, primal, partial, delta, G = _coupled_gap_terms(H, F, X, lam)
+            scale = max(abs(primal + offset), np.finfo(float).tiny)
+            exact = not gap_bound or probe is None or it - probe.step >= GAP_PROBE_STEPS
+            if not exact:
+                lower = partial + 0.5 * probe.bound(delta)
+                exact = lower <= gap_tol * scale
+            gap = (certified(partial, delta) if exact else lower) / scale
             if gap <= gap_tol:
                 converged = True
                 break
@@ -464,6 +559,8 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
             else:
                 loose_seen.add(key)
             fixed = new_fixed
+        if not exact:  # report a certified gap, not the bound
+            gap = certified(partial, delta) / scale
     violation = float(max(np.max(-X, initial=0.0), np.abs(X.sum(axis=1) - 1).max(initial=0.0)))
     X = _onto_simplex(X)
     kkt = box_kkt_residual(H, F, X, 0.0, np.inf, multiplier_offset=np.repeat(lam[:, None], m, axis=1))
