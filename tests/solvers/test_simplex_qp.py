@@ -159,8 +159,7 @@ def test_a_group_left_without_columns_when_they_are_dealt_out_again_adds_nothing
         assert sorted(len(g.columns) for g in blocks.groups) == [0, 1, 2]
         np.testing.assert_allclose(blocks.schur(r), np.linalg.solve(H.toarray(), r), rtol=1e-8)
         D = np.random.default_rng(10).normal(size=(n, 3))
-        expected = sum(D[:, j] @ np.linalg.solve(H.toarray(), D[:, j]) for j in range(3))
-        np.testing.assert_allclose(blocks.inverse_energy(D), expected, rtol=1e-8)
+        np.testing.assert_allclose(blocks.inverse(D), np.linalg.solve(H.toarray(), D), rtol=1e-8)  # every column
 
 
 def test_the_preconditioner_inverts_the_schur_complement_when_nothing_is_fixed():
@@ -277,3 +276,23 @@ def test_a_step_of_the_multipliers_reaches_the_workers_primal_with_the_next_requ
         idx = np.flatnonzero(free[:, j])
         x = -np.linalg.solve(H[idx][:, idx].toarray(), F[idx, j] + lam[idx] + 0.25 * p[idx])
         np.testing.assert_allclose(primals[0][idx, j], x, rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_gap_terms_bound_the_distance_to_clarabels_optimum_from_any_point(seed):
+    # Weak duality: from any iterate and multipliers, primal - gap is a lower bound of the optimum, and
+    # the feasible point's objective an upper one.
+    from bbweights.solvers.simplex_qp import coupled_gap_terms
+
+    rng = np.random.default_rng(20 + seed)
+    H = grid_biharmonic(8, 6, 1e-2)
+    F = rng.normal(size=(48, 3)) * 2
+    _, obj = clarabel_coupled(H, F)
+    X = rng.normal(size=F.shape) * 0.5 + 1.0 / 3
+    lam = rng.normal(size=48)
+    Xf, primal, partial, delta, G = coupled_gap_terms(H, F, X, lam)
+    gap = partial + 0.5 * float(np.sum(delta * np.linalg.solve(H.toarray(), delta)))
+    assert Xf.min() >= 0 and np.allclose(Xf.sum(axis=1), 1)
+    assert primal >= obj - 1e-9 * abs(obj)
+    assert primal - gap <= obj + 1e-9 * abs(obj)
+    np.testing.assert_allclose(G, H @ X + F + lam[:, None])

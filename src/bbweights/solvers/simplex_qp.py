@@ -79,7 +79,6 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import time
-from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -182,10 +181,6 @@ class _ColumnBlocks:
         # (cond(H) times the rounding), and the term is a part of the gap.
         return self.H_factor.solve(D, refine=0)
 
-    def inverse_energy(self, D: np.ndarray) -> float:
-        """``sum_j d_j' H^{-1} d_j`` over the group's columns ``d_j`` of ``D (n, m)`` (the duality gap's term)."""
-        return float(np.sum(D[:, self.columns] * self.inverse(D)))
-
 
 def _serve(conn, group: _ColumnBlocks) -> None:
     """A forked worker's loop: run ``(method, args)`` requests on ``group`` until told to stop (None)."""
@@ -286,9 +281,6 @@ class _SplitBlocks:
             Y[:, group.columns] = part
         return Y
 
-    def inverse_energy(self, D: np.ndarray) -> float:
-        return sum(self._all("inverse_energy", D))
-
     def __enter__(self) -> "_SplitBlocks":
         return self
 
@@ -377,28 +369,21 @@ def _onto_simplex(X: np.ndarray) -> np.ndarray:
     return Xf / Xf.sum(axis=1, keepdims=True)
 
 
-def coupled_duality_gap(H: sp.spmatrix, inverse_energy: Callable[[np.ndarray], float], F: np.ndarray,
-                        X: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
-    """Feasible point, its objective, a certified bound on its distance to the coupled optimum, and ``G``.
+def coupled_gap_terms(H: sp.spmatrix, F: np.ndarray, X: np.ndarray,
+                      lam: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray, np.ndarray]:
+    """A feasible point, its objective and the terms of a certified bound on its distance to the coupled optimum.
 
     As for the box problem (:meth:`~bbweights.solvers.box_qp.BoxQP.duality_gap`):
-    with the row multipliers ``lam`` and ``G = H X + F + lam`` (returned, the
+    with the row multipliers ``lam`` and ``G = H X + F + lam`` (the
     active-set test's gradient), the correctly signed multipliers of the zero
     entries form a dual point and the remainder ``delta_j`` of ``g_j`` is
     absorbed with one solve of ``H`` per column::
 
         d = sum_j (-1/2 x_j'H x_j + x_j'delta_j - 1/2 delta_j' H^-1 delta_j) - lam'1  <=  p*
 
-    ``inverse_energy(D)`` returns ``sum_j d_j' H^-1 d_j`` over the columns of ``D (n, m)``.
-    """
-    Xf, primal, partial, delta, G = _coupled_gap_terms(H, F, X, lam)
-    return Xf, primal, max(partial + 0.5 * inverse_energy(delta), 0.0), G
-
-
-def _coupled_gap_terms(H, F, X, lam):
-    """``(Xf, primal, partial, delta, G)`` of :func:`coupled_duality_gap`.
-
-    The gap is ``partial + 1/2 sum_j delta_j' H^-1 delta_j``.
+    Returns ``(Xf, primal, partial, delta, G)``: ``Xf`` is ``X`` made
+    feasible (:func:`_onto_simplex`), ``primal`` its objective, and the gap
+    ``primal - d`` is ``partial + 1/2 sum_j delta_j' H^-1 delta_j``.
     """
     HX = H @ X
     G = HX + F + lam[:, None]
@@ -435,7 +420,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         Set-test tolerance (in units of x) and the scale-free KKT residual
         that a fixed point of the active sets must reach.
     gap_tol : float
-        Stop once the certified duality gap (:func:`coupled_duality_gap`) is at
+        Stop once the certified duality gap (:func:`coupled_gap_terms`) is at
         most this times the total energy ``|objective + offset|``.
     offset : float
         Constant added to the total objective (the energy of the fixed values).
@@ -522,7 +507,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
             cg += k
             # The gap's solves with H are spared while a lower bound of the gap, from the last solves,
             # already exceeds the tolerance (as in BoxQP); the bound then sets the next inner tolerance.
-            _, primal, partial, delta, G = _coupled_gap_terms(H, F, X, lam)
+            _, primal, partial, delta, G = coupled_gap_terms(H, F, X, lam)
             scale = max(abs(primal + offset), np.finfo(float).tiny)
             exact = not gap_bound or probe is None or it - probe.step >= GAP_PROBE_STEPS
             if not exact:
