@@ -39,7 +39,7 @@ against 72551fe (two processes, one run after the other): the 20,034-vertex
 14.4 s (the same 59 steps and 204 conjugate-gradient iterations), 50,269
 vertices 33.6 against 47.3 s, the 49,885-vertex 3-D limb 31.1 against
 35.7 s; on the shared cases, where neither costs much, the times stay
-within this machine's noise (bbbunny 5.4 to 6.3 s against 5.3 to 6.3 s,
+within this machine's noise (bbbunny 5.2 to 6.3 s against 5.3 to 6.3 s,
 one more CG iteration).
 
 The preconditioner is ``sum_j E_j W_j H_jj W_j E_j'``, where the diagonal
