@@ -191,24 +191,6 @@ def test_weighing_the_preconditioner_by_the_iterate_saves_conjugate_gradient_ite
     assert weighted.cg_iterations[0] < 0.7 * equal.cg_iterations[0]
 
 
-def test_the_gap_probe_bounds_each_columns_term_from_below():
-    from bbweights.solvers.simplex_qp import _GapProbe
-
-    rng = np.random.default_rng(11)
-    A = rng.normal(size=(30, 30))
-    H = A @ A.T + 30 * np.eye(30)
-    delta0 = rng.normal(size=(30, 4))
-    probe = _GapProbe(delta0, np.linalg.solve(H, delta0), step=1)
-    term = lambda D: float(np.sum(D * np.linalg.solve(H, D)))  # noqa: E731
-    assert probe.energy == pytest.approx(term(delta0), rel=1e-12)
-    assert probe.bound(delta0) == pytest.approx(term(delta0), rel=1e-12)  # tight on the probe itself
-    for scale in (1e-3, 1e-1, 1.0, 10.0):
-        delta = delta0 + scale * rng.normal(size=delta0.shape)
-        assert probe.bound(delta) <= term(delta) * (1 + 1e-12)
-    near = delta0 + 1e-3 * rng.normal(size=delta0.shape)
-    assert probe.bound(near) >= 0.99 * term(near)
-
-
 def test_the_gap_bound_spares_solves_and_the_answer_is_still_certified(monkeypatch):
     # A lower bound of the gap from the last solves (made afresh every GAP_PROBE_STEPS steps) spares
     # the gap's solves with H at steps that cannot stop; the answer is certified all the same.

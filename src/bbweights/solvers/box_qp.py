@@ -156,7 +156,7 @@ from ..errors import InputError, SolverError
 from .linalg import (SIMPLICIAL_MAX_ROW_NNZ, PrincipalBlocks, conjugate_gradients, factorize, nested_dissection,
                      symmetric_from_upper)
 from .parallel import column_workers, map_columns
-from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
+from .result import GapProbe, QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 Progress = Callable[[int, int, str], None]
 
@@ -489,13 +489,12 @@ class BoxQP:
         seen, loose_seen = set(), set()
         x, gap = x0, np.inf
         x_prev, nfac, cg = np.clip(x0, lo, hi), 0, 0  # x_prev: the conjugate gradients' warm start
-        probe = None  # (s, s'Hs) from the last gap solved: (delta's)^2 / s'Hs <= delta'H^-1 delta
+        probe = None  # the last gap's solve, for lower bounds of the gaps that follow (GapProbe)
 
         def certified(partial, delta, scale):
             nonlocal probe
-            s = self._solve_full(delta)
-            probe = (s, float(delta @ s))
-            return max(partial + 0.5 * probe[1], 0.0) / scale
+            probe = GapProbe(delta, self._solve_full(delta))
+            return max(partial + 0.5 * probe.energy, 0.0) / scale
         tight = False  # every solve to pcg_rtol from now on: the sets met a fixed point or a repeat
         by_cg = False  # the route of the last large block (_solve_block)
         for it in range(1, o.max_iter + 1):
@@ -525,9 +524,7 @@ class BoxQP:
             grad = H @ x + f
             _, primal, partial, delta = self._gap_terms(f, lo, hi, x, grad)
             scale = max(abs(primal + offset), np.finfo(float).tiny)
-            lower = partial
-            if probe is not None and probe[1] > 0:
-                lower += 0.5 * float(delta @ probe[0]) ** 2 / probe[1]
+            lower = partial if probe is None else partial + 0.5 * probe.bound(delta)
             exact = not o.gap_bound or lower <= o.gap_tol * scale
             with np.errstate(over="ignore"):
                 gap = certified(partial, delta, scale) if exact else lower / scale

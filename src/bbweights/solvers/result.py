@@ -75,6 +75,37 @@ class QPResult:
         return self.status is QPStatus.SOLVED
 
 
+class GapProbe:
+    """The solves ``s_j = H^-1 delta_j`` of one duality gap, for lower bounds of later gaps' terms.
+
+    By Cauchy-Schwarz in the ``H`` inner product, ``d' H^-1 d >= (d's)^2 / (s'Hs)`` for any ``s``, and
+    ``s_j'H s_j = delta_j's_j``: with the last solves as ``s``, a later gap's term is bounded from below
+    without a solve. The active-set solvers spare the gap's solves with it where the bound already
+    rules their stop out.
+
+    Parameters
+    ----------
+    delta : (n,) or (n, m) float
+        The gap's remainders, one column per problem.
+    S : same shape as ``delta``
+        ``H^-1 delta``.
+    step : int or None
+        The iteration the solves were made at (for callers that refresh them).
+    """
+
+    def __init__(self, delta: np.ndarray, S: np.ndarray, step: int | None = None):
+        self.S, self.step = S.reshape(len(S), -1), step
+        self.energies = np.einsum("ij,ij->j", delta.reshape(len(delta), -1), self.S)  # delta_j' H^-1 delta_j
+        self.energy = float(self.energies.sum())
+
+    def bound(self, delta: np.ndarray) -> float:
+        """A lower bound of ``sum_j delta_j' H^-1 delta_j`` for ``delta`` of the probe's shape."""
+        dots = np.einsum("ij,ij->j", delta.reshape(len(delta), -1), self.S)
+        use = self.energies > 0
+        with np.errstate(over="ignore"):
+            return float(np.sum(dots[use] ** 2 / self.energies[use]))
+
+
 def quadratic_objective(H: sp.spmatrix, f: np.ndarray, x: np.ndarray) -> np.ndarray:
     """(m,) values of ``1/2 x_j' H x_j + f_j' x_j`` for the columns of ``x (n, m)``."""
     x2 = x.reshape(len(x), -1)

@@ -86,7 +86,7 @@ import scipy.sparse as sp
 from .box_qp import Progress
 from .linalg import PrincipalBlocks, conjugate_gradients, factorize
 from .parallel import column_workers, one_blas_thread
-from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
+from .result import GapProbe, QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 # The duality gap's solves with H are made afresh at least every this many steps, even where the lower
 # bound from the last ones rules the stop out: that bound also sets the inner solves' tolerance, and it
@@ -336,27 +336,6 @@ def _schur_solve(blocks: _SplitBlocks, F, X, lam0, rtol, maxiter):
     return lam, blocks.primal(), it
 
 
-class _GapProbe:
-    """The solves ``s_j = H^-1 delta_j`` of one duality gap, for lower bounds of later gaps' terms.
-
-    By Cauchy-Schwarz in the ``H`` inner product, ``d' H^-1 d >= (d's)^2 / (s'Hs)`` for any ``s``, and
-    ``s_j'H s_j = delta_j's_j``: with the last solves as ``s``, a later gap's term is bounded from below
-    without a solve.
-    """
-
-    def __init__(self, delta: np.ndarray, S: np.ndarray, step: int):
-        self.S, self.step = S, step
-        self.energies = np.einsum("ij,ij->j", delta, S)  # delta_j' H^-1 delta_j
-        self.energy = float(self.energies.sum())
-
-    def bound(self, delta: np.ndarray) -> float:
-        """A lower bound of ``sum_j delta_j' H^-1 delta_j`` for ``delta (n, m)``."""
-        dots = np.einsum("ij,ij->j", delta, self.S)
-        use = self.energies > 0
-        with np.errstate(over="ignore"):
-            return float(np.sum(dots[use] ** 2 / self.energies[use]))
-
-
 def _onto_simplex(X: np.ndarray) -> np.ndarray:
     """``X (n, m)`` clipped at zero, each row divided by its sum: a feasible point.
 
@@ -495,7 +474,7 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
 
         def certified(partial, delta):
             nonlocal probe
-            probe = _GapProbe(delta, blocks.inverse(delta), it)
+            probe = GapProbe(delta, blocks.inverse(delta), it)
             return max(partial + 0.5 * probe.energy, 0.0)
         for it in range(1, max_iter + 1):
             free = ~fixed
