@@ -140,6 +140,126 @@ def point_triangle_barycentric(X: np.ndarray, A: np.ndarray, B: np.ndarray, C: n
     return dist, bary
 
 
+# Shewchuk's bound on the rounding error of the float orientation determinant, relative to
+# |l| + |r| (its two products): beyond it the float sign is the exact sign.
+_ORIENTATION_ERROR = (3.0 + 16.0 * 2.0 ** -53) * 2.0 ** -53
+# Candidate segment pairs tested at once by segment_intersections (bounds its temporaries).
+_PAIR_BLOCK = 1 << 18
+
+
+def orientation_signs(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """(n,) int: the exact sign of the turn ``A -> B -> C`` of 2-D points.
+
+    +1 for a left (counter-clockwise) turn, -1 for a right turn, 0 when the
+    three points are collinear. The float determinant decides where its
+    rounding cannot have flipped the sign (Shewchuk's first error bound);
+    the rest, few in practice, are evaluated in exact rational arithmetic.
+
+    Parameters
+    ----------
+    A, B, C : (n, 2) float
+        The points, row by row.
+
+    >>> orientation_signs([[0., 0], [0, 0]], [[1., 0], [1, 1]], [[0., 1], [2, 2]]).tolist()
+    [1, 0]
+    """
+    from fractions import Fraction
+
+    A, B, C = (np.asarray(p, dtype=float).reshape(-1, 2) for p in (A, B, C))
+    left = (B[:, 0] - A[:, 0]) * (C[:, 1] - A[:, 1])
+    right = (B[:, 1] - A[:, 1]) * (C[:, 0] - A[:, 0])
+    det = left - right
+    with np.errstate(invalid="ignore"):
+        sign = np.where(det > 0, 1, np.where(det < 0, -1, 0)).astype(np.int64)
+        unsure = ~(np.abs(det) > _ORIENTATION_ERROR * (np.abs(left) + np.abs(right)))
+    for k in np.flatnonzero(unsure):
+        ax, ay, bx, by, cx, cy = (Fraction(float(v)) for v in (*A[k], *B[k], *C[k]))
+        exact = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        sign[k] = (exact > 0) - (exact < 0)
+    return sign
+
+
+def segment_intersections(X: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """(k, 2) int: the pairs of 2-D segments that meet anywhere but at a shared end.
+
+    Segment ``e`` runs from ``X[E[e, 0]]`` to ``X[E[e, 1]]``. A pair is
+    reported when the closed segments share a point, by crossing, touching
+    (an end on the other segment) or overlapping, unless they share an end
+    index and meet only there; two segments joining the same two indices are
+    reported. The segments of a simple polygon give no pair.
+
+    Candidates come from a sweep along x (the pairs whose x-extents overlap,
+    in blocks), filtered by their y-extents; each is then decided by exact
+    orientation tests (:func:`orientation_signs`), so the answer carries no
+    tolerance: segments ``1e-300`` apart do not meet. Cost ``O(e log e)``
+    plus the candidates, at most ``e**2 / 2``.
+
+    Parameters
+    ----------
+    X : (n, 2) float
+        Points.
+    E : (e, 2) int
+        Segments, as index pairs into ``X``.
+
+    Returns
+    -------
+    pairs : (k, 2) int
+        Segment index pairs ``i < j``, sorted lexicographically.
+
+    Examples
+    --------
+    >>> X = np.array([[0., 0], [1, 0], [1, 1], [0, 1]])
+    >>> segment_intersections(X, [[0, 1], [1, 2], [2, 3], [3, 0]]).tolist()  # a square
+    []
+    >>> segment_intersections(X, [[0, 1], [1, 3], [3, 2], [2, 0]]).tolist()  # a bow tie
+    [[1, 3]]
+    """
+    X = np.asarray(X, dtype=float)
+    E = index_array(E, "E", 2, len(X), error=MeshError)
+    n = len(E)
+    A, B = X[E[:, 0]], X[E[:, 1]]
+    lo, hi = np.minimum(A, B), np.maximum(A, B)
+    order = np.argsort(lo[:, 0], kind="stable")
+    # Sorted by their left ends, segment order[p] overlaps in x exactly order[p + 1:stop[p]].
+    stop = np.searchsorted(lo[order, 0], hi[order, 0], side="right")
+    count = np.maximum(stop - np.arange(n) - 1, 0)
+    found = [np.zeros((0, 2), dtype=np.int64)]
+    first = 0
+    total = np.cumsum(count)
+    while first < n:
+        last = max(int(np.searchsorted(total, total[first] - count[first] + _PAIR_BLOCK, side="right")), first + 1)
+        p = np.repeat(np.arange(first, last), count[first:last])
+        q = concatenated_ranges(np.arange(first, last) + 1, count[first:last])
+        i, j = order[p], order[q]
+        keep = (lo[i, 1] <= hi[j, 1]) & (lo[j, 1] <= hi[i, 1])
+        i, j = i[keep], j[keep]
+        found.append(np.column_stack([i, j])[_segments_meet(X, E[i], E[j])])
+        first = last
+    pairs = np.sort(np.vstack(found), axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def _segments_meet(X: np.ndarray, Ei: np.ndarray, Ej: np.ndarray) -> np.ndarray:
+    """(k,) bool: whether segments ``Ei`` and ``Ej`` (rows of index pairs, bounding boxes overlapping) meet
+    anywhere but at a shared end."""
+    same = Ei[:, :, None] == Ej[:, None, :]                      # (k, 2 ends of i, 2 ends of j)
+    shared = same.sum(axis=(1, 2))
+    meet = shared >= 2
+    # No shared end: the classic test, exact; with overlapping boxes, collinear segments meet.
+    free = np.flatnonzero(shared == 0)
+    a, b, c, d = (X[Ei[free, 0]], X[Ei[free, 1]], X[Ej[free, 0]], X[Ej[free, 1]])
+    meet[free] = ((orientation_signs(a, b, c) * orientation_signs(a, b, d) <= 0)
+                  & (orientation_signs(c, d, a) * orientation_signs(c, d, b) <= 0))
+    # One shared end s: two straight segments from s meet again only when they run along each other.
+    one = np.flatnonzero(shared == 1)
+    k_i, k_j = np.nonzero(same[one].reshape(-1, 2, 2).any(axis=2))[1], np.nonzero(same[one].any(axis=1))[1]
+    s = X[Ei[one, k_i]]
+    p = X[Ei[one, 1 - k_i]]
+    q = X[Ej[one, 1 - k_j]]
+    meet[one] = (orientation_signs(s, p, q) == 0) & (np.einsum("ij,ij->i", p - s, q - s) > 0)
+    return meet
+
+
 def mesh_edges(T: np.ndarray) -> np.ndarray:
     """(e, 2) int: the unique edges of triangles or tetrahedra ``T (t, s)``, each as ``i < j``, sorted.
 
@@ -151,6 +271,24 @@ def mesh_edges(T: np.ndarray) -> np.ndarray:
     a, b = np.triu_indices(s, k=1)
     E = np.sort(np.stack([T[:, a].ravel(), T[:, b].ravel()], axis=1), axis=1)
     return unique_rows(E)
+
+
+def connected_parts(T: np.ndarray, n: int) -> tuple[int, np.ndarray]:
+    """The connected parts of a mesh of ``n`` vertices joined by the edges of its elements ``T (t, s)``.
+
+    Returns ``(count, label)``, ``label (n,)`` the part of each vertex (a vertex in no element is a part
+    of its own).
+
+    >>> connected_parts(np.array([[0, 1, 2], [3, 4, 5]]), 7)[0]
+    3
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    E = mesh_edges(T)
+    A = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n))
+    count, label = connected_components(A, directed=False)
+    return int(count), label
 
 
 def neighbor_range(E: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -75,7 +75,7 @@ def test_a_handle_far_from_the_sheet_gets_a_zero_column():
     V, F = sheet()
     rig = bone_rig()
     far = Rig(joints=np.vstack([rig.joints, [[5.0, 5, 5]]]), bones=rig.bones)
-    with pytest.warns(UserWarning, match=r"point 3 .* no vertex of the surface: its weight column is zero"):
+    with pytest.warns(UserWarning, match=r"handle 0 \(point, joint 3\) .* no vertex of the surface: its weight column is zero"):
         rw = compute_weights(MeshData(vertices=V, triangles=F), far, domain="surface")
     assert rw.weights.shape[1] == 3 and np.all(rw.weights[:, 0] == 0)
     with pytest.raises(RigError, match="no handle comes within"):

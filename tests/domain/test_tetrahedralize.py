@@ -99,8 +99,10 @@ def test_bunny_with_bones():
     rows = _vertex_rows(m.vertices[m.n_surface:], kept)
     assert np.all(rows >= 0)
     np.testing.assert_array_equal(m.vertices[m.embedded], kept)
+    # TetGen meshes the surface rounded to 2**-20 of its diagonal, and may put a point on a face it
+    # cannot recover (two on the ears here): the tetrahedra fill the input surface to that rounding.
     total = simplex_signed_volumes(m.vertices, m.tetrahedra).sum()
-    assert total == pytest.approx(_enclosed_volume(V, F), rel=1e-10)
+    assert total == pytest.approx(_enclosed_volume(V, F), rel=1e-8)
 
 
 def test_open_surface_is_rejected():
@@ -116,7 +118,7 @@ def test_open_surface_is_rejected():
 
 def test_handles_outside_the_surface():
     # A handle with nothing inside is named in a warning and listed as lost (a zero weight column).
-    with pytest.warns(UserWarning, match=r"point 1 \(joint 1 .*\) lies outside the surface: its weight column is zero"):
+    with pytest.warns(UserWarning, match=r"handle 1 \(point, joint 1\) at .* lies outside the surface: its weight column is zero"):
         m = tetrahedralize_surface(BOX_V, BOX_F, Rig(joints=[[0.5, 0.5, 0.5], [3.0, 0.5, 0.5]]))
     assert m.lost.tolist() == [False, True]
     np.testing.assert_array_equal(m.vertices[m.embedded], [[0.5, 0.5, 0.5]])

@@ -6,13 +6,14 @@
 carved by winding numbers (:func:`carve_volume`, on :func:`clean_soup` and
 the queries of :class:`TriangleTree`) or weighted on its own triangles
 (:func:`surface_mesh`); :func:`prepare_domain` picks the right one for a
-loaded mesh. Pictures become outlines with :func:`foreground_mask` and
-:func:`trace_silhouette`.
+loaded mesh, as its :class:`MeshingOptions` say. Pictures become outlines
+with :func:`foreground_mask` and :func:`trace_silhouette`.
 """
 from .carve import CarvedVolume, carve_volume
 from .embed import HandleSamples, clip_to_inside, handle_samples
 from .inside import even_odd_inside_2d, winding_number, winding_number_2d
-from .prepare import DOMAINS, Domain, prepare_domain
+from .options import DOMAINS, MeshingOptions, meshing_options
+from .prepare import Domain, prepare_domain
 from .soup import Soup, clean_soup
 from .surface import SurfaceMesh, surface_mesh
 from .transfer import closest_point_rows, locate_in_tetrahedra
@@ -27,7 +28,7 @@ __all__ = [
     "DOMAINS", "CarvedVolume", "HandleSamples", "Soup", "SurfaceMesh", "TriangleTree", "carve_volume",
     "clean_soup", "clip_to_inside", "closest_point_rows", "fast_winding_number", "handle_samples",
     "locate_in_tetrahedra", "self_intersecting_pairs", "surface_mesh", "triangles_intersect",
-    "Domain", "Silhouette", "TetMesh", "boundary_edges", "check_tetgen_switches", "boundary_loops",
+    "Domain", "MeshingOptions", "meshing_options", "Silhouette", "TetMesh", "boundary_edges", "check_tetgen_switches", "boundary_loops",
     "check_closed_surface", "foreground_mask", "parse_colour", "trace_silhouette",
     "even_odd_inside_2d", "orient_triangles_2d", "prepare_domain", "remesh_2d",
     "tetrahedralize_surface", "triangulate_outline", "validate_mesh", "winding_number",

@@ -296,22 +296,15 @@ def _rounded(h: float) -> float:
 
 def _tetgen_points(P: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
     """Delaunay tetrahedralization of points ``P`` inside a box ``margin`` larger: (nodes, tets); box corners first."""
-    from .._optional import require
-    from .tetrahedralize import _silenced_stdout
+    from .tetgen_call import run_tetgen
 
-    tetgen = require("tetgen", feature="tetrahedralizing a volume")
     lo, hi = P.min(axis=0) - margin, P.max(axis=0) + margin
     corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
     box = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6],
                     [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], dtype=np.int32)
     points = np.vstack([corners, P])
-    try:
-        with _silenced_stdout(True):
-            nodes, elems = tetgen.TetGen(points, box).tetrahedralize(switches=TETGEN_SWITCHES)[:2]
-    except RuntimeError as exc:
-        raise MeshError(f"TetGen failed to tetrahedralize the volume's points: {exc}") from exc
-    nodes = np.asarray(nodes, dtype=float)
-    T = np.asarray(elems, dtype=np.int64)
+    nodes, elems = run_tetgen(points, box, TETGEN_SWITCHES, "the volume's points")
+    T = elems
     if len(nodes) < len(points) or np.abs(nodes[:len(points)] - points).max() > 1e-12:
         raise MeshError("TetGen moved or dropped points of the volume")
     neg = simplex_signed_volumes(nodes, T) < 0

@@ -148,8 +148,8 @@ def clip_to_inside(rig, samples: HandleSamples, inside: np.ndarray, shape: str =
     for col, j in enumerate(P):
         if not point_in[j]:
             lost[col] = True
-            where = f"joint {int(j)} at {rig.joints[j].tolist()}"
-            notes.append(f"{names[col]} ({where}) lies outside the {shape}: its weight column is zero")
+            notes.append(f"{names[col]} at {rig.joints[j].tolist()} lies outside the {shape}: its weight column "
+                         "is zero")
     # Bones, handle by handle (a handle may be several bones): samples inside and in all.
     if len(BE):
         mine = kind == 2

@@ -11,12 +11,10 @@ import scipy.sparse as sp
 from ..errors import InputError, MeshError, RigError
 from ..geometry import bounding_box_diagonal
 from ..rig import BoundaryConditions, Rig
+from .options import MeshingOptions, meshing_options
 from .tetrahedralize import tetrahedralize_surface
 from .triangulate import remesh_2d
 from .validate import _check_vertices, orient_triangles_2d, validate_mesh
-
-#: What a 3-D triangle surface can become (``domain=``): see :func:`prepare_domain`.
-DOMAINS = ("auto", "tetgen", "volume", "surface")
 
 # z spread, relative to the diagonal, below which a mesh (or rig) is planar.
 PLANAR_TOLERANCE = 1e-12
@@ -106,14 +104,13 @@ def _rig_2d(rig: Rig | None, z: float, diag: float) -> Rig | None:
         j = int(np.argmax(off))
         raise RigError(f"rig: the mesh is planar at z = {z:.6g}, but joint {j} has z = "
                        f"{rig.joints[j, 2]:.6g}")
-    return Rig(joints=rig.joints[:, :2], bones=rig.bones, cage_edges=rig.cage_edges,
-               pseudo_edges=rig.pseudo_edges, cage_faces=rig.cage_faces)
+    return dataclasses.replace(rig, joints=rig.joints[:, :2])
 
 
-def prepare_domain(mesh, rig: Rig | None, *, remesh: bool = False, max_area: float | None = None,
-                   switches: str = "pq2Y", samples_per_bone: int = 10,
-                   max_volume: float | None = None, domain: str = "auto", resolution=None,
-                   stage: Callable[[str], None] | None = None) -> Domain:
+def prepare_domain(mesh, rig: Rig | None, *, meshing: MeshingOptions | dict | None = None,
+                   remesh: bool | None = None, max_area: float | None = None, switches: str | None = None,
+                   samples_per_bone: int | None = None, max_volume: float | None = None, domain: str | None = None,
+                   resolution=None, stage: Callable[[str], None] | None = None) -> Domain:
     """Validate a mesh and make it a domain for weights, meshing it if needed.
 
     Rules: a 2-D triangle mesh (2 columns, or constant z) is validated,
@@ -144,26 +141,19 @@ def prepare_domain(mesh, rig: Rig | None, *, remesh: bool = False, max_area: flo
     rig : Rig or None
         The handles. In 2-D its joints may have a third column equal to the
         mesh's z; it is dropped.
-    remesh : bool
-        Re-triangulate a 2-D mesh so every handle is embedded.
-    max_area : float or None
-        Largest triangle area when remeshing (None: no bound).
-    switches : str
-        TetGen switches for a surface.
-    samples_per_bone : int
-        Samples embedded inside each bone and cage edge of a surface.
-    max_volume : float or None
-        Largest tetrahedron volume for a surface filled by TetGen (None: no
-        bound, or the one ``resolution`` implies).
-    domain : {"auto", "tetgen", "volume", "surface"}
-        What a 3-D triangle surface becomes (see above); other meshes take
-        ``"auto"`` only.
-    resolution : float, int or None
-        3-D surfaces: the volume's size, as an edge length relative to the
-        bounding-box diagonal (e.g. 0.02) or a budget of volume vertices
-        (e.g. 20000); see :func:`~.carve.check_resolution`. For TetGen it
-        bounds the tetrahedra's volume (every surface vertex is kept all the
-        same). None: the carved volume's default budget, TetGen's own sizes.
+    meshing : MeshingOptions, dict or None
+        How the mesh is meshed (a dict: some of the fields of
+        :class:`MeshingOptions`); None: the keywords below, or the defaults.
+    remesh, max_area, switches, samples_per_bone, max_volume, domain, resolution
+        The fields of :class:`MeshingOptions` as keywords instead (None: not
+        given, the default), not together with ``meshing``. ``remesh``
+        re-triangulates a 2-D mesh so every handle is embedded (triangles of
+        at most ``max_area``); ``domain`` is what a 3-D triangle surface
+        becomes (see above; other meshes take ``"auto"`` only);
+        ``resolution`` sizes its volume (:func:`~.carve.check_resolution`;
+        for TetGen it bounds the tetrahedra's volume, every surface vertex
+        kept all the same; None: the carved volume's default budget, TetGen's
+        own sizes).
     stage : callable(str) or None
         Called with a line describing each step of building the domain.
 
@@ -181,7 +171,8 @@ def prepare_domain(mesh, rig: Rig | None, *, remesh: bool = False, max_area: flo
         outside a surface.
     InputError
         ``remesh=True`` for a 3-D mesh; ``domain`` or ``resolution`` for a
-        mesh they do not apply to; an unknown ``domain``.
+        mesh they do not apply to; an unknown ``domain``; ``meshing`` and
+        meshing keywords both (see :func:`~.options.meshing_options`).
 
     Examples
     --------
@@ -191,9 +182,13 @@ def prepare_domain(mesh, rig: Rig | None, *, remesh: bool = False, max_area: flo
     >>> d = prepare_domain(mesh, Rig(joints=[[0.2, 0.2, 0.0]]))
     >>> d.dim, d.source, d.elements.tolist(), d.rig.joints.shape
     (2, 'given', [[0, 1, 2]], (1, 2))
+    >>> prepare_domain(mesh, Rig(joints=[[0.2, 0.2, 0.0]]), meshing=MeshingOptions(remesh=True)).source
+    'remeshed'
     """
-    if domain not in DOMAINS:
-        raise InputError(f"domain must be one of {', '.join(DOMAINS)}, got {domain!r}")
+    opts = meshing_options(meshing, remesh=remesh, max_area=max_area, switches=switches,
+                           samples_per_bone=samples_per_bone, max_volume=max_volume, domain=domain,
+                           resolution=resolution)
+    remesh, max_area, domain, resolution = opts.remesh, opts.max_area, opts.domain, opts.resolution
     V = _check_vertices(getattr(mesh, "vertices", None), "mesh.vertices")
     F = _elements(mesh, "triangles")
     T = _elements(mesh, "tetrahedra")
@@ -219,6 +214,7 @@ def prepare_domain(mesh, rig: Rig | None, *, remesh: bool = False, max_area: flo
         if remesh:
             if rig2 is None:
                 raise InputError("remesh=True needs a rig: there are no handles to embed")
+            rig2.check_cage_edges(2)  # before Triangle meshes around edges that cross
             Vr, Fr = remesh_2d(V2, F, rig2, max_area=max_area)
             return Domain(Vr, Fr, len(V2), 2, "remeshed", rig2)
         return Domain(V2, F, len(V2), 2, "given", rig2)
@@ -232,8 +228,8 @@ def prepare_domain(mesh, rig: Rig | None, *, remesh: bool = False, max_area: flo
         return Domain(V, np.asarray(T, dtype=np.int64), len(V), 3, "given", rig)
     if F is None:
         raise MeshError("mesh: it has neither triangles nor tetrahedra")
-    return _surface_domain(V, np.asarray(F), rig, switches=switches, samples_per_bone=samples_per_bone,
-                           max_volume=max_volume, domain=domain, resolution=resolution, stage=stage)
+    return _surface_domain(V, np.asarray(F), rig, switches=opts.switches, samples_per_bone=opts.samples_per_bone,
+                           max_volume=opts.max_volume, domain=domain, resolution=resolution, stage=stage)
 
 
 def _unclean(V: np.ndarray, F: np.ndarray) -> str | None:
@@ -282,12 +278,16 @@ def _surface_domain(V, F, rig, *, switches, samples_per_bone, max_volume, domain
         say("tetrahedralizing the surface with the handles embedded")
         try:
             tm = tetrahedralize_surface(V, F, rig, switches=switches, samples_per_bone=samples_per_bone,
-                                        max_volume=volume)
+                                        max_volume=volume, check_intersections=domain == "tetgen")
+            why = _unheld_part(tm, rig)
         except MeshError as exc:
             if domain == "tetgen":
                 raise
             why = f"TetGen failed ({exc})"
-        else:
+        if why is not None and domain == "tetgen":
+            raise RigError(f"{why}, so its weights are undefined; give every part a handle, or use the carved "
+                           "volume (domain 'volume'), which gives such parts the weights of where they sit")
+        if why is None:
             report = {"domain": "tetgen", "volume_vertices": int(len(tm.vertices)),
                       "volume_tetrahedra": int(len(tm.tetrahedra)), "interpolated": int(len(V)), "projected": 0,
                       "lost_handles": [] if rig is None else
@@ -300,6 +300,23 @@ def _surface_domain(V, F, rig, *, switches, samples_per_bone, max_volume, domain
     report = {"domain": "volume", **({"tetgen_refused": why} if why else {}), **cv.report}
     return Domain(cv.vertices, cv.tetrahedra, len(V), 3, "carved", rig, cv.embedded, transfer=cv.transfer,
                   lost=cv.lost if len(cv.lost) else None, report=report)
+
+
+def _unheld_part(tm, rig: Rig | None) -> str | None:
+    """Why TetGen's volume ``tm`` cannot be weighted: a separate part of it holds no handle; None if all do."""
+    from ..geometry import connected_parts
+
+    if rig is None:
+        return None
+    count, label = connected_parts(tm.tetrahedra, len(tm.vertices))
+    if count == 1:
+        return None
+    lonely = np.setdiff1d(np.unique(label[: tm.n_surface]), label[tm.embedded])
+    if len(lonely) == 0:
+        return None
+    vertex = int(np.flatnonzero(label[: tm.n_surface] == lonely[0])[0])
+    which = "one of them holds" if len(lonely) == 1 else f"{len(lonely)} of them hold"
+    return f"the volume has {count} separate parts and {which} no handle (the one with surface vertex {vertex})"
 
 
 def _too_fine(F: np.ndarray, resolution) -> str | None:

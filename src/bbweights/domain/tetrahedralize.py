@@ -7,11 +7,7 @@ vertices keep their indices (the first ``n_surface`` output vertices).
 """
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import os
 import re
-import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,13 +17,20 @@ from ..errors import InputError, MeshError, RigError
 from ..geometry import bounding_box_diagonal, close_pairs, simplex_signed_volumes
 from .embed import clip_to_inside, handle_samples
 from .inside import winding_number
-from .validate import _check_vertices, check_closed_surface, validate_mesh
+from .tetgen_call import run_tetgen
+from .validate import DEGENERATE_TOLERANCE, _check_vertices, check_closed_surface, validate_mesh
 
 # Handle points closer than this fraction of the diagonal to a vertex, or to each other, are
 # merged (TetGen would otherwise drop one as a duplicate and renumber its vertices).
 MERGE_TOLERANCE = 1e-8
 # Output vertices must reproduce the input to this fraction of the diagonal.
 EXACT_TOLERANCE = 1e-12
+# TetGen makes about this many tetrahedra per enclosed volume over its volume bound ('a'), and takes
+# about this many bytes per tetrahedron at its peak (measured on big-buck-bunny, 20,000 to 3,300,000).
+TETRAHEDRA_PER_BOUND = 1.25
+TETGEN_BYTES_PER_TETRAHEDRON = 200
+# TetGen sees coordinates rounded to multiples of this fraction of the diagonal (see _canonical).
+SNAP = 2.0 ** -20
 
 
 @dataclass(frozen=True)
@@ -60,35 +63,6 @@ class TetMesh:
     n_surface: int
     embedded: np.ndarray
     lost: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-
-
-@contextlib.contextmanager
-def _silenced_stdout(enabled: bool):
-    """Send what compiled code prints to file descriptor 1 to the null device."""
-    if not enabled:
-        yield
-        return
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError, AttributeError):
-        # No usable descriptor 1 (an embedded interpreter): let the output through.
-        yield
-        return
-    try:
-        libc = ctypes.CDLL(None)
-    except OSError:
-        libc = None
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        yield
-    finally:
-        if libc is not None:
-            libc.fflush(None)  # C stdio buffers still hold text meant for the null device
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
 
 
 def _merge_points(V: np.ndarray, X: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -137,8 +111,15 @@ def check_tetgen_switches(switches: str) -> None:
 
 def tetrahedralize_surface(V: np.ndarray, F: np.ndarray, rig=None, switches: str = "pq2Y",
                            samples_per_bone: int = 10, max_volume: float | None = None,
-                           quiet: bool = True) -> TetMesh:
+                           quiet: bool = True, check_intersections: bool = True) -> TetMesh:
     """Fill a closed triangle surface with tetrahedra, with the rig's handles embedded.
+
+    TetGen runs in a child process (:func:`~.tetgen_call.run_tetgen`), on the
+    surface normalized to a unit diagonal, rounded to multiples of ``2**-20``
+    of it and put in a canonical order: the same shape scaled, moved, with its
+    vertices or faces reordered or its faces reversed gets the same volume
+    (to rounding), and noise far below ``2**-20`` of the diagonal changes
+    nothing. Flat tetrahedra that TetGen makes are left out.
 
     Parameters
     ----------
@@ -168,6 +149,10 @@ def tetrahedralize_surface(V: np.ndarray, F: np.ndarray, rig=None, switches: str
         the surface is finer than it.
     quiet : bool
         Silence TetGen's printing.
+    check_intersections : bool
+        Refuse a surface whose triangles intersect (checked with
+        :class:`~.triangle_tree.TriangleTree`) before TetGen sees it; False
+        where the caller has checked already.
 
     Returns
     -------
@@ -178,9 +163,10 @@ def tetrahedralize_surface(V: np.ndarray, F: np.ndarray, rig=None, switches: str
     Raises
     ------
     MeshError
-        An invalid or open surface (see :func:`validate_mesh`,
-        :func:`check_closed_surface`), TetGen failing, or TetGen moving input
-        points (e.g. switches without ``Y`` on a surface it has to split).
+        An invalid, open or self-intersecting surface (see
+        :func:`validate_mesh`, :func:`check_closed_surface`), TetGen failing
+        or crashing, or TetGen moving input points (e.g. switches without
+        ``Y`` on a surface it has to split).
     RigError
         A rig that is not 3-D, or every handle outside the surface.
     InputError
@@ -228,28 +214,143 @@ def tetrahedralize_surface(V: np.ndarray, F: np.ndarray, rig=None, switches: str
         if not max_volume > 0:
             raise MeshError(f"max_volume must be positive, got {max_volume}")
         switches += "a" + np.format_float_positional(float(max_volume), trim="-")
-    try:
-        with _silenced_stdout(quiet):
-            gen = tetgen.TetGen(points, F.astype(np.int32))
-            nodes, elems = gen.tetrahedralize(switches=switches)[:2]
-    except RuntimeError as exc:
-        raise MeshError(f"TetGen failed to tetrahedralize the surface with switches "
-                        f"'{switches}': {exc}") from exc
-    nodes = np.asarray(nodes, dtype=float)
-    T = np.asarray(elems, dtype=np.int64)
-    if T.ndim != 2 or T.shape[1] != 4 or len(T) == 0:
+    switches, bound = _unit_volume_bound(switches, diag)
+    if bound is not None:
+        _check_memory(V, F, diag, bound)
+    if check_intersections:
+        _check_no_intersections(V, F)
+    P, faces, order, centre = _canonical(points, F, diag)
+    nodes, T = run_tetgen(P, faces, switches, "the surface", quiet=quiet)
+    if len(T) == 0 or T.shape[1] != 4:
         raise MeshError(f"TetGen produced no linear tetrahedra (elements of shape {T.shape}); "
                         f"switches '{switches}'")
-    if len(nodes) < len(points) or \
-            np.abs(nodes[:len(points)] - points).max() > EXACT_TOLERANCE * diag:
+    if len(nodes) < len(points) or np.abs(nodes[:len(points)] - P).max() > EXACT_TOLERANCE:
         raise MeshError(f"TetGen moved or dropped input points (switches '{switches}'); "
                         f"use 'Y' to keep the surface and avoid points on or near it")
-    nodes[:len(points)] = points
+    # Back to the input's order and coordinates: canonical vertex i is input point order[i].
+    steiner = nodes[len(points):] * diag + centre
+    on_surface = np.setdiff1d(_boundary_vertices(T), np.arange(len(points))) - len(points)
+    if len(on_surface):
+        steiner[on_surface] = _onto_input_faces(nodes[len(points):][on_surface], P, faces, points[order])
+    index = np.concatenate([order, np.arange(len(points), len(nodes))])
+    T = index[T]
+    nodes = np.vstack([points, steiner])
     # Make every tetrahedron positive (libigl's convention) whatever TetGen's order is.
-    neg = simplex_signed_volumes(nodes, T) < 0
+    vol = simplex_signed_volumes(nodes, T)
+    neg = vol < 0
     T[neg] = T[neg][:, [0, 2, 1, 3]]
+    flat = np.abs(vol) <= DEGENERATE_TOLERANCE * diag ** 3
+    if flat.any():
+        T = _without_flat(T, flat, len(nodes), switches)
     validate_mesh(nodes, T)
     return TetMesh(vertices=nodes, tetrahedra=T, n_surface=len(V), embedded=embedded, lost=lost)
+
+
+def _unit_volume_bound(switches: str, diag: float) -> tuple[str, float | None]:
+    """``switches`` with their volume bound (``a``, in the input's units) for the unit diagonal TetGen sees.
+
+    Returns the switches and the smallest bound in those units (None without one).
+    """
+    bounds = []
+
+    def scaled(match):
+        bounds.append(float(match.group(1)) / diag ** 3)
+        return "a" + np.format_float_positional(bounds[-1], trim="-")
+
+    switches = re.sub(rf"a({_TETGEN_NUMBER})", scaled, switches)
+    return switches, (min(bounds) if bounds else None)
+
+
+def _check_memory(V: np.ndarray, F: np.ndarray, diag: float, bound: float) -> None:
+    """Refuse a volume bound that would make TetGen use more memory than this machine has."""
+    from ..resources import require_memory
+
+    X = (V - V.mean(axis=0)) / diag
+    enclosed = abs(float(np.einsum("ij,ij->i", X[F[:, 0]], np.cross(X[F[:, 1]], X[F[:, 2]])).sum())) / 6.0
+    tetrahedra = TETRAHEDRA_PER_BOUND * enclosed / bound
+    require_memory(TETGEN_BYTES_PER_TETRAHEDRON * tetrahedra,
+                   f"TetGen's volume of about {tetrahedra:,.0f} tetrahedra (a volume bound of "
+                   f"{bound * diag ** 3:.3g})",
+                   "use a larger volume bound (the 'a' of the TetGen switches, max_volume, or --resolution)")
+
+
+def _boundary_vertices(T: np.ndarray) -> np.ndarray:
+    """The vertices on the boundary of the tetrahedra ``T``: in a triangle that only one of them has."""
+    faces = np.sort(np.vstack([T[:, [1, 2, 3]], T[:, [0, 2, 3]], T[:, [0, 1, 3]], T[:, [0, 1, 2]]]), axis=1)
+    unique, count = np.unique(faces, axis=0, return_counts=True)
+    return np.unique(unique[count == 1])
+
+
+def _onto_input_faces(X: np.ndarray, P: np.ndarray, faces: np.ndarray, original: np.ndarray) -> np.ndarray:
+    """Points ``X`` that TetGen put on the canonical surface ``(P, faces)``, on the input's surface.
+
+    Each keeps its barycentric coordinates in the face it lies on, so a point that TetGen added to
+    the surface lies on the input's (not rounded) face, to rounding.
+    """
+    from .triangle_tree import TriangleTree
+
+    _, face, Q = TriangleTree(P, faces).closest_points(X)
+    A, B, C = (P[faces[face, i]] for i in range(3))
+    e1, e2, q = B - A, C - A, Q - A
+    d11, d12, d22 = (np.einsum("ij,ij->i", u, v) for u, v in ((e1, e1), (e1, e2), (e2, e2)))
+    q1, q2 = np.einsum("ij,ij->i", q, e1), np.einsum("ij,ij->i", q, e2)
+    det = d11 * d22 - d12 ** 2
+    s, t = (d22 * q1 - d12 * q2) / det, (d11 * q2 - d12 * q1) / det
+    a, b, c = (original[faces[face, i]] for i in range(3))
+    return a + s[:, None] * (b - a) + t[:, None] * (c - a)
+
+
+def _check_no_intersections(V: np.ndarray, F: np.ndarray) -> None:
+    """Raise MeshError where triangles of the surface intersect (TetGen crashes or fails on such input)."""
+    from .triangle_tree import TriangleTree
+
+    pairs = TriangleTree(V, F).self_intersections()
+    if len(pairs):
+        a, b = (int(x) for x in pairs[0])
+        raise MeshError(f"F: {len(pairs):,} pairs of the surface's triangles intersect (triangles {a} and {b}, "
+                        "for one), so TetGen cannot fill it; a volume carved by winding numbers takes such "
+                        "surfaces (domain 'volume', or the default 'auto')")
+
+
+def _canonical(points: np.ndarray, F: np.ndarray, diag: float):
+    """What TetGen sees: the same for the same shape, whatever its scale, position, vertex or face order.
+
+    The points are centred on their bounding box, divided by ``diag``
+    (a unit diagonal) and rounded to multiples of :data:`SNAP` (unless that would merge two of them),
+    then sorted by coordinates; each face's vertices are sorted (TetGen does not use their orientation)
+    and the faces too. TetGen's interior depends on the order and the last bits of its input, so without
+    this a reversed, reordered, scaled or slightly perturbed surface gets another volume and weights
+    that differ by far more than the change.
+
+    Returns ``(P, faces, order, centre)``: canonical point ``i`` is input point ``order[i]``, and
+    input coordinates are ``P * diag + centre``.
+    """
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre = (lo + hi) / 2.0
+    P = (points - centre) / diag
+    snapped = np.round(P / SNAP) * SNAP
+    if len(np.unique(snapped, axis=0)) == len(P):
+        P = snapped
+    order = np.lexsort(P.T[::-1])
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    faces = np.sort(rank[F], axis=1)
+    faces = faces[np.lexsort(faces.T[::-1])]
+    return P[order], faces, order, centre
+
+
+def _without_flat(T: np.ndarray, flat: np.ndarray, n: int, switches: str) -> np.ndarray:
+    """TetGen's tetrahedra without the flat ones it made (no volume, so no part of the shape).
+
+    A flat tetrahedron (four nearly coplanar vertices) adds nothing to the volume but makes the
+    Laplacian's cotangents blow up; its neighbours cover the same region. Raises MeshError when a
+    vertex would be left in no tetrahedron.
+    """
+    kept = T[~flat]
+    if len(np.unique(kept)) < n:
+        raise MeshError(f"TetGen made {int(flat.sum())} flat tetrahedra (switches '{switches}') and a vertex "
+                        "lies in nothing else; try other switches, or the carved volume (domain 'volume')")
+    return kept
 
 
 def _handle_points(V: np.ndarray, F: np.ndarray, rig, samples_per_bone: int) -> tuple[np.ndarray, np.ndarray]:

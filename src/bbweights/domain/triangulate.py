@@ -28,6 +28,13 @@ SNAP_TOLERANCE = 1e-6
 # Default largest triangle area: (diagonal / DEFAULT_AREA_DIVISOR) ** 2.
 DEFAULT_AREA_DIVISOR = 40.0
 
+# Triangle's quality meshes (30 degrees) with an area bound hold about this many triangles per
+# ``area / max_area`` (1.58 on a square at 1e5 to 2.5e6 times its area), and take about this many bytes
+# per triangle at their peak (Triangle's own structures, the arrays it returns and their checks:
+# 490 to 370 from 158,000 to 4,000,000 triangles). The memory check before meshing uses both.
+TRIANGLES_PER_AREA_BOUND = 1.6
+MESHING_BYTES_PER_TRIANGLE = 450
+
 
 def _number(x: float) -> str:
     # Triangle's switch parser reads digits and '.', not exponents.
@@ -190,13 +197,16 @@ def _triangulate(points: np.ndarray, segments: np.ndarray, holes: np.ndarray | N
                  min_angle: float | None) -> tuple[np.ndarray, np.ndarray]:
     triangle = require("triangle", feature="2-D meshing")
     pslg = {"vertices": points, "segments": segments}
+    area = None
     if holes is None:
         # Seed a hole in every triangle of a plain constrained triangulation that lies
         # outside the shape: Triangle then eats exactly the holes.
         coarse = triangle.triangulate(pslg, "p")
         tri = coarse.get("triangles", np.zeros((0, 3), np.int64))
         centroids = coarse["vertices"][tri].mean(axis=1) if len(tri) else np.zeros((0, 2))
-        holes = centroids[~inside(centroids)] if len(centroids) else centroids
+        kept = inside(centroids) if len(centroids) else np.zeros(0, bool)
+        holes = centroids[~kept]
+        area = _area(coarse["vertices"], np.asarray(tri)[kept]) if len(tri) else 0.0
     if len(holes):
         pslg["holes"] = np.asarray(holes, dtype=float)
     opts = "p"
@@ -209,6 +219,10 @@ def _triangulate(points: np.ndarray, segments: np.ndarray, holes: np.ndarray | N
         if not max_area > 0:
             raise MeshError(f"max_area must be positive, got {max_area}")
         opts += "a" + _number(max_area)
+        if area is None:  # the region's area, from the plain constrained triangulation Triangle keeps
+            coarse = triangle.triangulate(pslg, "p")
+            area = _area(coarse["vertices"], np.asarray(coarse.get("triangles", np.zeros((0, 3), np.int64))))
+        _check_meshing_memory(area, max_area)
     out = triangle.triangulate(pslg, opts)
     V = np.asarray(out["vertices"], dtype=float)
     F = np.asarray(out.get("triangles", np.zeros((0, 3))), dtype=np.int64)
@@ -218,6 +232,24 @@ def _triangulate(points: np.ndarray, segments: np.ndarray, holes: np.ndarray | N
         raise MeshError("Triangle moved or dropped input points; check for coincident points")
     validate_mesh(V, F)
     return V, orient_triangles_2d(V, F)
+
+
+def _area(V: np.ndarray, F: np.ndarray) -> float:
+    """Total (unsigned) area of triangles ``F (f, 3)`` over ``V (n, 2)``."""
+    if len(F) == 0:
+        return 0.0
+    A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    return float(0.5 * np.abs((B[:, 0] - A[:, 0]) * (C[:, 1] - A[:, 1]) - (B[:, 1] - A[:, 1]) * (C[:, 0] - A[:, 0])).sum())
+
+
+def _check_meshing_memory(area: float, max_area: float) -> None:
+    """Refuse (ResourceError) a mesh of ``area`` at ``max_area`` whose triangles would not fit in memory."""
+    from ..resources import require_memory
+
+    triangles = TRIANGLES_PER_AREA_BOUND * area / max_area
+    require_memory(triangles * MESHING_BYTES_PER_TRIANGLE,
+                   f"meshing about {triangles:,.0f} triangles (an area of {area:.6g} at max_area {max_area:g})",
+                   f"use a larger max_area (--max-area; {area / 1e6:.3g} gives about 1.6 million triangles)")
 
 
 def _check_unique(P: np.ndarray, tol: float, name: str) -> None:
@@ -279,6 +311,10 @@ def triangulate_outline(outline: np.ndarray, segments: np.ndarray | None = None,
     RigError
         A point handle, or a whole bone or cage edge, outside the shape;
         non-planar joints.
+    ResourceError
+        Before meshing, where the triangles that ``max_area`` asks for
+        (about ``TRIANGLES_PER_AREA_BOUND`` times the area over it) would not
+        fit in the memory available.
 
     See Also
     --------
@@ -382,6 +418,8 @@ def remesh_2d(V: np.ndarray, F: np.ndarray, rig, max_area: float | None = None,
         coincident vertices.
     RigError
         Handles outside the shape, as in :func:`triangulate_outline`.
+    ResourceError
+        As in :func:`triangulate_outline`, for a ``max_area`` too small.
 
     Examples
     --------

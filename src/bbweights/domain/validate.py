@@ -55,6 +55,13 @@ def _check_elements(elements, n: int, name: str = "elements", cols: tuple[int, .
     if rep.any():
         row = int(np.flatnonzero(rep)[0])
         raise MeshError(f"{name}: element {row} {E[row].tolist()} repeats a vertex index")
+    _, first, inverse, counts = unique_rows(S, return_index=True, return_inverse=True, return_counts=True)
+    if len(counts) < len(E):
+        copies = np.flatnonzero(first[inverse] != np.arange(len(E)))
+        row, orig = int(copies[0]), int(first[inverse[copies[0]]])
+        raise MeshError(f"{name}: the mesh is not manifold: {len(copies)} element(s) repeat the vertices of "
+                        f"another (duplicated); first: element {row} {E[row].tolist()} repeats element "
+                        f"{orig} {E[orig].tolist()}")
     return E
 
 
@@ -72,13 +79,16 @@ def validate_mesh(V: np.ndarray, elements: np.ndarray) -> None:
     ------
     MeshError
         ``V`` of the wrong shape, empty, or with NaN/inf coordinates; elements of
-        the wrong shape, empty, non-integer, out of range or repeating a vertex;
-        degenerate elements (``|area| <= 1e-12 diag**2``, ``|volume| <= 1e-12
-        diag**3``, ``diag`` the bounding-box diagonal); inverted tetrahedra
-        (negative signed volume); 2-D triangles of mixed orientation (folded;
-        a consistently clockwise mesh is accepted, see
-        :func:`orient_triangles_2d`); vertices used by no element (they would
-        make the energy singular). The message names the first offender.
+        the wrong shape, empty, non-integer, out of range, repeating a vertex
+        or repeating another element's vertices (in any order: a duplicated
+        element, non-manifold); degenerate elements (``|area| <= 1e-12
+        diag**2``, ``|volume| <= 1e-12 diag**3``, ``diag`` the bounding-box
+        diagonal); inverted tetrahedra (negative signed volume); 2-D
+        triangles of mixed orientation (folded; a consistently clockwise mesh
+        is accepted, see :func:`orient_triangles_2d`); 2-D triangles that are not a manifold
+        (an edge used by more than two triangles, or by two on the same side
+        of it: overlapping); vertices used by no element (they would make the
+        energy singular). The message names the first offender.
 
     See Also
     --------
@@ -128,6 +138,17 @@ def validate_mesh(V: np.ndarray, elements: np.ndarray) -> None:
             raise MeshError(f"elements: the triangles are inverted or folded: {int(minority.sum())} "
                             f"of {len(E)} are {kind} while the others are not; first: element "
                             f"{int(np.flatnonzero(minority)[0])}")
+        # Triangles of one orientation that share an edge in the same direction lie on the same side of it.
+        H = _half_edges(E)
+        key, counts = unique_rows(np.sort(H, axis=1), return_counts=True)
+        dkey, dcounts = unique_rows(H, return_counts=True)
+        for bad, keys, what in ((counts > 2, key, "are used by more than two triangles (non-manifold)"),
+                                (dcounts > 1, dkey, "are used twice in the same direction (overlapping "
+                                                    "triangles)")):
+            if bad.any():
+                e = keys[np.flatnonzero(bad)[0]]
+                raise MeshError(f"elements: the mesh is not manifold: {int(bad.sum())} edge(s) {what}; "
+                                f"first: edge ({int(e[0])}, {int(e[1])})")
     used = np.zeros(len(V), bool)
     used[E.ravel()] = True
     if not used.all():
@@ -277,10 +298,11 @@ def check_closed_surface(V: np.ndarray, F: np.ndarray) -> None:
     Raises
     ------
     MeshError
-        Bad shapes or indices, an edge used by one or by more than two
-        triangles (open or non-manifold), or an edge traversed twice in the
-        same direction (inconsistent orientation); the message gives the count
-        of such edges and the first one.
+        Bad shapes or indices, duplicated triangles (non-manifold), an edge
+        used by one or by more than two triangles (open or non-manifold), or
+        an edge traversed twice in the same direction (inconsistent
+        orientation); the message gives the count of such edges (triangles)
+        and the first one.
 
     Examples
     --------
