@@ -6,30 +6,77 @@ import numpy as np
 from .errors import InputError
 
 
+def float_array(a, name: str, error: type[InputError] = InputError) -> np.ndarray:
+    """``a`` as a float64 array (no copy when it is one), or raise ``error`` naming ``name`` and what it got.
+
+    Only the conversion is checked (strings, dicts, ragged lists, integers past
+    the doubles); shapes are the caller's to check.
+
+    >>> float_array([[0, 1]], "joints").dtype
+    dtype('float64')
+    >>> float_array(["a", "b"], "joints")
+    Traceback (most recent call last):
+    ...
+    bbweights.errors.InputError: joints must be an array of numbers, got list (could not convert string to float: 'a')
+    """
+    try:
+        return np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise error(f"{name} must be an array of numbers, got {type(a).__name__} ({exc})") from None
+
+
 def index_array(a, name: str, cols: int, n: int | None = None, error: type[InputError] = InputError,
                 what: str = "vertex") -> np.ndarray:
     """``a`` as a ``(k, cols)`` int64 array of indices into ``n`` items, or raise ``error``.
 
     None or an empty array gives ``(0, cols)``. Float arrays are accepted when
     every value is a whole number. ``what`` names the items in messages
-    ("vertex", "joint").
+    ("vertex", "joint"). The range is checked before the cast to int64, so an
+    index too large for it (2**63, 1e30) is reported as given, not wrapped.
+
+    >>> index_array([[0, 2]], "bones", 2, 3).dtype
+    dtype('int64')
+    >>> index_array([[0, 2**63]], "bones", 2, 3, what="joint")
+    Traceback (most recent call last):
+    ...
+    bbweights.errors.InputError: bones refer to joint 9223372036854775808, but there are joints 0..2
     """
     if a is None:
         return np.zeros((0, cols), dtype=np.int64)
-    a = np.asarray(a)
+    given = a
+    try:
+        a = np.asarray(a)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
+        raise error(f"{name} must be a (k, {cols}) array of {what} indices, got {type(given).__name__} "
+                    f"that is not one ({exc})") from None
+    if a.dtype.kind in "fu" and not isinstance(given, np.ndarray):
+        # Python integers past int64 turned into uint64 or float64: keep them exact, for the message.
+        exact = np.array(given, dtype=object)
+        if exact.shape == a.shape and all(isinstance(x, int) and not isinstance(x, bool) for x in exact.flat):
+            a = exact
     if a.size == 0:
         return np.zeros((0, cols), dtype=np.int64)
     if a.ndim != 2 or a.shape[1] != cols:
         raise error(f"{name} must have shape (k, {cols}), got {a.shape}")
-    if not np.issubdtype(a.dtype, np.integer):
-        if not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)) or np.any(a != np.round(a)):
-            raise error(f"{name} must hold integer {what} indices, got dtype {a.dtype} with non-integer values")
-    a = a.astype(np.int64)
-    lo, hi = int(a.min()), int(a.max())
-    if lo < 0 or (n is not None and hi >= n):
-        known = f", but there are {what}s 0..{n - 1}" if n is not None else ""
-        raise error(f"{name} refer to {what} {lo if lo < 0 else hi}{known}")
-    return a
+    if a.dtype == object and all(isinstance(x, int) and not isinstance(x, bool) for x in a.flat):
+        values = a  # Python integers beyond int64 and uint64
+    elif np.issubdtype(a.dtype, np.integer):
+        values = a
+    elif np.issubdtype(a.dtype, np.number) and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
+        values = a  # whole floats
+    else:
+        raise error(f"{name} must hold integer {what} indices, got dtype {a.dtype} with non-integer values")
+    # Python numbers, so that the comparisons are exact (a float64 2**63 is not below 2**63 - 1).
+    lo, hi = (getattr(x, "item", lambda: x)() for x in (values.min(), values.max()))
+    top = np.iinfo(np.int64).max if n is None else n - 1
+    if lo < 0 or hi > top:
+        bad = lo if lo < 0 else hi
+        shown = int(bad) if isinstance(bad, int) or abs(bad) < 2**63 else repr(bad)
+        plural = "vertices" if what == "vertex" else what + "s"
+        known = (" (indices run from 0 to 2**63 - 1)" if n is None else f", but there are no {plural}" if n == 0
+                 else f", but there are {plural} 0..{n - 1}")
+        raise error(f"{name} refer to {what} {shown}{known}")
+    return a.astype(np.int64)
 
 
 def unique_rows(A, return_index: bool = False, return_inverse: bool = False, return_counts: bool = False):

@@ -146,3 +146,11 @@ def test_write_into_missing_folder_leaves_nothing(tmp_path):
     with pytest.raises(FormatError, match="cannot write"):
         write_dmat(tmp_path / "nope" / "x.dmat", np.eye(2))
     assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("path", [["a.dmat"], {"a": 1}, None])
+def test_a_path_of_the_wrong_type_is_an_input_error(path):
+    with pytest.raises(InputError, match=f"path must be a file path .*got {type(path).__name__}"):
+        read_dmat(path)
+    with pytest.raises(InputError, match=f"got {type(path).__name__}"):
+        write_dmat(path, np.eye(2))

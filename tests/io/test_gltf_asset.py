@@ -566,3 +566,88 @@ def test_accessors_shared_with_a_primitive_left_alone_stay(synth, tmp_path):
     for p in skinned(asset):
         drop |= skin_attrs(asset.document, p.mesh, p.primitive) | skin_attrs(back.document, p.mesh, p.primitive)
     assert canonical(back, drop) == canonical(asset, drop)
+
+
+# ---------------------------------------------------------------------------- documents of the wrong types
+def decode_everything(path) -> GltfAsset:
+    """Read the asset and decode what rebinding reads: accessors, skinned and rigid primitives, globals."""
+    asset = GltfAsset.read(path)
+    for i in range(len(asset.document.get("accessors", []))):
+        asset.accessor(i)
+    skinned(asset)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        asset.rigid_primitives()
+    asset.global_matrices()
+    return asset
+
+
+def _zeros_ibm(d):
+    d["accessors"].append({"componentType": 5126, "count": 10**12, "type": "MAT4"})   # no view: 64 TB of zeros
+    d["skins"][0]["inverseBindMatrices"] = len(d["accessors"]) - 1
+
+
+def _set(*keys_value):
+    *keys, last, value = keys_value
+
+    def edit(d):
+        for k in keys:
+            d = d[k]
+        d[last] = value
+    return edit
+
+
+@pytest.mark.parametrize("edit, match", [
+    # Before: TypeError / ValueError / OverflowError / MemoryError out of the tree, or an InputError
+    # blaming the caller for an index the file holds.
+    (_set("nodes", 1, "translation", {"x": 1}),
+     r"nodes\[1\]\.translation must be an array of 3 numbers, got \{'x': 1\}"),
+    (_set("nodes", 3, "matrix", [1, 2]), r"nodes\[3\]\.matrix must be an array of 16 numbers, got \[1, 2\]"),
+    (_set("nodes", 1, "rotation", [0, 0, 0, 2**1100]), r"nodes\[1\]\.rotation must be an array of 4 numbers"),
+    (_set("scenes", 0, "nodes", [2**64]), r"scenes\[0\]\.nodes must be an array of indices into the 10 nodes"),
+    (_set("meshes", 0, "primitives", 0, "indices", "x"),
+     r"meshes\[0\]\.primitives\[0\]\.indices must be an index into the \d+ accessors, got 'x'"),
+    (_set("meshes", 0, "primitives", 0, "attributes", "POSITION", True),
+     r"meshes\[0\]\.primitives\[0\]\.attributes\.POSITION must be an index into the \d+ accessors, got True"),
+    (_set("extensionsRequired", 5), "extensionsRequired must be an array of strings, got 5"),
+    (_zeros_ibm, r"accessors\[\d+\]\.count must be at most \d+ for an accessor without a bufferView"),
+    (_set("meshes", 0, "primitives", 0, "targets", 0, "POSITION", 12),
+     r"mesh 'meshA' primitive 0 .*: morph target 0 POSITION must be 8 VEC3 like the primitive's, got 6 rows"),
+    # Before: read without a word, floats cast to indices.
+    (_set("meshes", 1, "primitives", 0, "attributes", "JOINTS_0", 26),
+     r"mesh 'meshB' primitive 0: JOINTS_0 must hold unsigned integers, got a float64 accessor"),
+    (_set("meshes", 1, "primitives", 0, "indices", 35),
+     r"mesh 'meshB' primitive 0 .*: its indices must be unsigned integers, got a float64 accessor"),
+])
+def test_documents_of_the_wrong_types_are_format_errors(synth, tmp_path, edit, match):
+    path = write_doc(synth, tmp_path, edit)
+    with pytest.raises(FormatError, match=match) as info:
+        decode_everything(path)
+    assert info.value.path == str(path) and "\n" not in str(info.value)
+
+
+def test_a_name_that_is_not_a_string_is_replaced(synth, tmp_path):
+    asset = GltfAsset.read(write_doc(synth, tmp_path, _set("nodes", 0, "name", 5)))
+    assert asset.node_names[0] == "node 0" and asset.node_names[1] == "hip"
+
+
+@pytest.mark.parametrize("body", ['{"asset": {"version": "2.0"}, "x": ' + "1" * 5000 + "}",  # ValueError before
+                                  "[" * 100_000])                                            # RecursionError before
+def test_json_python_cannot_hold_is_a_format_error(synth, tmp_path, body):
+    (tmp_path / "a.gltf").write_text(body)
+    with pytest.raises(FormatError, match="neither GLB nor JSON"):
+        GltfAsset.read(tmp_path / "a.gltf")
+    text = body.encode() + b" " * (-len(body) % 4)
+    chunk = struct.pack("<I4s", len(text), b"JSON") + text
+    (tmp_path / "a.glb").write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(chunk)) + chunk)
+    with pytest.raises(FormatError, match="JSON chunk does not parse"):
+        GltfAsset.read(tmp_path / "a.glb")
+
+
+@pytest.mark.parametrize("path", [["a.glb"], {"a": 1}, None])
+def test_a_path_of_the_wrong_type_is_an_input_error(synth_files, tmp_path, path):
+    with pytest.raises(InputError, match=f"path must be a file path .*got {type(path).__name__}"):
+        GltfAsset.read(path)
+    asset = quiet_read(synth_files["glb"])
+    with pytest.raises(InputError, match=f"got {type(path).__name__}"):
+        asset.write_skin_weights(path, [p.dense_weights() for p in skinned(asset)])

@@ -95,6 +95,46 @@ def test_bad_npy_files(tmp_path):
         read_matrix(tmp_path / "missing.npy")
 
 
+def npy_header(shape, descr="<f8") -> bytes:
+    """A version 1.0 .npy header (magic, length, dict padded to 64 bytes) declaring ``shape``."""
+    text = f"{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape!r}, }}"
+    text += " " * (-(len(text) + 11) % 64) + "\n"
+    return b"\x93NUMPY\x01\x00" + len(text).to_bytes(2, "little") + text.encode("latin-1")
+
+
+@pytest.mark.parametrize("data, match", [
+    (b"", "not a readable .npy array"),                                            # numpy: EOFError
+    (npy_header((3, 2)).replace(b"'descr': ", b"'descr': [ "), "not a readable .npy array"),  # tokenize.TokenError
+    (npy_header((10**12,)) + b"\0" * 8, r"declares shape \(1000000000000,\).*but 8 bytes"),  # numpy: MemoryError
+    (npy_header((2, 2)) + b"\0" * 24, r"declares shape \(2, 2\) of float64 \(32 bytes\), but 24 bytes"),
+    (npy_header((2,)) + b"\0" * 24, "but 24 bytes"),                                # trailing bytes
+    (npy_header((2,), descr="|O") + b"\0" * 16, "1-D or 2-D numeric array"),
+])
+def test_broken_npy_files_are_format_errors_before_any_allocation(tmp_path, data, match):
+    p = tmp_path / "b.npy"
+    p.write_bytes(data)
+    with pytest.raises(FormatError, match=match) as info:
+        read_matrix(p)
+    assert info.value.path == str(p)
+
+
+def test_npy_arrays_read_back_writeable_and_c_ordered(tmp_path):
+    A = np.asfortranarray(np.arange(6.0).reshape(2, 3))
+    np.save(tmp_path / "f.npy", A)
+    B = read_matrix(tmp_path / "f.npy")
+    np.testing.assert_array_equal(B, A)
+    assert B.flags.writeable and B.flags.c_contiguous
+    B[0, 0] = 7.0  # not a view of read-only bytes
+
+
+@pytest.mark.parametrize("path", [["w.csv"], {"a": 1}, None])
+def test_a_path_of_the_wrong_type_is_an_input_error(path):
+    with pytest.raises(InputError, match=f"path must be a file path .*got {type(path).__name__}"):
+        read_matrix(path)
+    with pytest.raises(InputError, match=f"got {type(path).__name__}"):
+        write_matrix(path, [[1.0]])
+
+
 def test_unknown_extension(tmp_path):
     with pytest.raises(FormatError, match=r"unknown matrix format '\.txt'.*\.csv, \.dmat, \.npy"):
         read_matrix(tmp_path / "w.txt")

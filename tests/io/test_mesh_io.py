@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import os
-import time
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from bbweights.errors import FormatError, MeshError
+from bbweights.errors import FormatError, InputError, MeshError
 from bbweights.io import MeshData, read_mesh, write_mesh
 from bbweights.io import mesh as mesh_module
 from bbweights.io.mesh import register_format, supported_extensions
@@ -67,18 +67,16 @@ def test_shared_obj_matches_igl_and_meshio(name, n, f, dim):
 
 
 @pytest.mark.parametrize("name, n, t", [("hand.mesh", 7234, 29998), ("bunny.mesh", 7676, 36926)])
-def test_shared_medit_matches_igl_and_is_fast(name, n, t):
+def test_shared_medit_matches_igl(name, n, t):
+    # Reading time: benchmarks/quick_steps.py (no wall-clock limit here).
     p = shared_file(name)
-    start = time.perf_counter()
     m = read_mesh(p)
-    elapsed = time.perf_counter() - start
     V, T, F = igl.readMESH(str(p))
     np.testing.assert_array_equal(m.vertices, V)
     np.testing.assert_array_equal(m.tetrahedra, T)
     np.testing.assert_array_equal(m.triangles, F)
     assert m.vertices.shape == (n, 3) and m.tetrahedra.shape == (t, 4)
     assert m.dim == 3 and m.is_volume
-    assert elapsed < 1.0, f"reading {name} took {elapsed:.2f} s"
 
 
 def test_shared_medit_matches_meshio():
@@ -295,12 +293,17 @@ def test_registering_a_format_is_one_call(tmp_path):
     ("a.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", 6, "vertex 3"),
     ("a.off", "OFF\n3 1 0\n0 0 0\n1 0 z\n0 1 0\n3 0 1 2\n", 4, "3 vertex coordinates"),
     ("a.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n", 6, "k >= 3"),
+    # k + 1 overflowed int64: IndexError or "array is too big" before (found by tests/io/test_fuzz.py)
+    ("a.off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n9223372036854775807 3 0 1 2\n", 7, "k >= 3"),
     ("a.off", "OFF\nthree 1 0\n", 2, "counts"),
     ("a.off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", 2, "only 4 data lines follow"),
     ("a.mesh", "Dimension 3\nVertices\n3\n0 0 0 0\n1 0 0 0\n0 1 0 0\nTriangles\n1\n1 2 4 0\nEnd\n", 9,
      "vertex 4, but the file has 3 vertices"),
     ("a.mesh", "Dimension 3\nVertices\n3\n0 0 0 0\n1 0 0 0\n0 1 0 0\nTriangles\n1\n1 2 0 0\nEnd\n", 9,
      "vertex 0"),
+    # reported as 9223372036854775808 before: 1 was subtracted first, and wrapped around
+    ("a.mesh", "Vertices\n3\n0 0 0 0\n1 0 0 0\n0 1 0 0\nTriangles\n1\n1 2 -9223372036854775808 0\n", 8,
+     "refers to vertex -9223372036854775808, but the file has 3 vertices"),
     ("a.mesh", "Dimension 3\nVertices\n3\n0 0 0 0\n1 0 q 0\n0 1 0 0\nTriangles\n1\n1 2 3 0\n", 5,
      "3 coordinates"),
     ("a.mesh", "Dimension 3\nVertices\n3\n0 0 0 0\n1 0 0 0\n0 1 0 0\nTetrahedra\n1\n1 2 3 0.5\n", 9,
@@ -367,6 +370,70 @@ def test_meshio_file_without_triangles_or_tets(tmp_path):
     meshio.write(p, meshio.Mesh(np.eye(3), [("line", np.array([[0, 1], [1, 2]]))]))
     with pytest.raises(FormatError, match="no triangles or tetrahedra.*line"):
         read_mesh(p)
+
+
+# ---------------------------------------------------------------------------- OBJ 'v' lines
+@pytest.mark.parametrize("first", ["v 0 0 0", "v 0 0 0 1", "v 0 0 0 0.5 0.25 1", "v 0 0 0 # a comment",
+                                   "v\t0 0 0 1.0 # w", "v 0 0 0\r"])
+def test_obj_vertex_lines_of_three_four_or_six_numbers(tmp_path, first):
+    """x y z, x y z w (the specification) and x y z r g b (the colour extension), mixed in one file."""
+    m = read_mesh(write(tmp_path / "v.obj", f"{first}\nv 1 0 0 1 0 0\nv 0 1 0 1\nf 1 2 3\n"))
+    assert m.vertices.tolist() == [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+
+
+@pytest.mark.parametrize("line, count", [("v 0 0 0 1 1", 5), ("v 0 0 0 1 1 1 1", 7), ("v", 0),
+                                         ("v " + "1 " * 2_000_000, 2_000_000)])
+def test_obj_vertex_lines_of_other_lengths_are_refused(tmp_path, line, count):
+    p = write(tmp_path / "v.obj", f"v 0 0 0\n{line}\nv 0 1 0\nf 1 2 3\n")
+    with pytest.raises(FormatError, match=rf"found .*\({count} numbers; a 'v' line holds x y z, x y z w or "
+                                          r"x y z r g b\)") as info:
+        read_mesh(p)
+    assert info.value.line == 2 and len(str(info.value)) < 300
+
+
+def test_obj_vertex_line_with_a_word_after_the_coordinates_is_refused(tmp_path):
+    with pytest.raises(FormatError, match="expected 3 numbers after 'v'.*found '0 0 0 foo'") as info:
+        read_mesh(write(tmp_path / "v.obj", "v 1 0 0\nv 0 0 0 foo\nv 0 1 0\nf 1 2 3\n"))
+    assert info.value.line == 2
+
+
+# ---------------------------------------------------------------------------- wrong types
+@pytest.mark.parametrize("path, found", [(["a.obj"], "list"), ({"a": 1}, "dict"), (None, "NoneType"), (3, "int")])
+def test_a_path_of_the_wrong_type_is_an_input_error(tmp_path, path, found):
+    with pytest.raises(InputError, match=f"path must be a file path \\(str or os.PathLike\\), got {found}"):
+        read_mesh(path)
+    with pytest.raises(InputError, match=f"got {found}"):
+        write_mesh(path, *two_tets()[:2])
+
+
+def test_a_path_with_a_nul_character_is_an_input_error(tmp_path):
+    with pytest.raises(InputError, match="NUL"):
+        read_mesh(str(tmp_path / "a\0.obj"))
+    with pytest.raises(InputError, match="NUL"):
+        write_mesh(str(tmp_path / "a\0.obj"), *two_tets()[:2])
+    assert os.listdir(tmp_path) == []
+
+
+def test_bytes_paths_are_paths(tmp_path):
+    p = write(tmp_path / "t.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    assert read_mesh(os.fsencode(p)).path == str(p)
+
+
+@pytest.mark.parametrize("vertices", [["x", "y"], {"a": 1}, [[0, 0], [1]], [[2**1100, 0, 0]]])
+def test_mesh_data_of_non_numbers_is_a_mesh_error(vertices):
+    with pytest.raises(MeshError, match="vertices must be an array of numbers"):
+        MeshData(vertices=vertices, triangles=[[0, 1, 2]])
+
+
+@pytest.mark.parametrize("index, shown", [(2**63, "9223372036854775808"), (2**64, "18446744073709551616"),
+                                          (-2**70, "-1180591620717411303424"), (1e30, "1e+30"), (3.0, "3")])
+def test_an_index_past_int64_is_reported_as_given(index, shown):
+    V = np.zeros((3, 3))
+    with pytest.raises(MeshError, match=rf"^triangles refer to vertex {re.escape(shown)}, but there are vertices "
+                                        r"0\.\.2$"):
+        MeshData(vertices=V, triangles=[[0, 1, index]])
+    with pytest.raises(MeshError, match=rf"F refer to vertex {re.escape(shown)}, but there are vertices 0\.\.2"):
+        write_mesh("never.obj", V, np.array([[0, 1, index]]) if isinstance(index, float) else [[0, 1, index]])
 
 
 def test_meshio_quads_are_split(tmp_path):

@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from bbweights.errors import FormatError, RigError
+from bbweights.errors import FormatError, InputError, RigError
 from bbweights.io import TGF, read_tgf, write_tgf
 from bbweights.rig import Rig
 
@@ -103,8 +104,9 @@ def test_sections_blank_lines_and_trailing_content(tmp_path):
     assert t.joints.shape == (2, 3) and t.bones.tolist() == [[1, 0]]
     no_edges = read_tgf(write(tmp_path / "p.tgf", "1 0 0 0\n2 1 1 1\n#\n"))
     assert no_edges.bones.shape == (0, 2)
-    no_marks = read_tgf(write(tmp_path / "n.tgf", "1 0 0 0\n2 1 1 1"))
-    assert no_marks.joints.shape == (2, 3)
+    with pytest.warns(UserWarning, match="no '#' line, so the file is read as 2 joints and no edges"):
+        no_marks = read_tgf(write(tmp_path / "n.tgf", "1 0 0 0\n2 1 1 1"))
+    assert no_marks.joints.shape == (2, 3) and no_marks.bones.shape == (0, 2)
 
 
 def test_two_dimensional_joints(tmp_path):
@@ -210,6 +212,49 @@ def test_write_rejects_bad_rigs(tmp_path, kwargs, match):
     with pytest.raises(RigError, match=match):
         write_tgf(tmp_path / "x.tgf", **kwargs)
     assert os.listdir(tmp_path) == []
+
+
+def test_a_file_without_hash_lines_warns_and_holds_joints_only(tmp_path):
+    with pytest.warns(UserWarning, match=r"no '#' line, so the file is read as 3 joints and no edges; a \.tgf file "
+                                         r"lists its joints, a line '#'"):
+        t = read_tgf(write(tmp_path / "p.tgf", "1 0 0 0\n2 1 0 0\n3 2 0 0\n"))
+    assert t.joints.shape == (3, 3) and t.bones.shape == t.cage_edges.shape == (0, 2)
+
+
+@pytest.mark.parametrize("text, line, match", [
+    ("1 0 0 0\n2 1 0 0\n1 2\n", 3, "expected a joint line 'index x y z' \\(or 'index x y'\\), found '1 2'"),
+    ("1 0 0 0\n2 1 0 0\n1 2 1 0 0\n", 3, "joint index 1 out of order: expected 3"),
+])
+def test_edge_lines_without_a_hash_line_name_the_missing_line(tmp_path, text, line, match):
+    p = write(tmp_path / "e.tgf", text)
+    with pytest.raises(FormatError, match=match + r".*the file has no '#' line ending the joints") as info:
+        read_tgf(p)
+    assert info.value.line == line
+
+
+@pytest.mark.parametrize("path", [["a.tgf"], {"a": 1}, None, 3.5])
+def test_a_path_of_the_wrong_type_is_an_input_error(tmp_path, path):
+    with pytest.raises(InputError, match=f"path must be a file path .*got {type(path).__name__}"):
+        read_tgf(path)
+    with pytest.raises(InputError, match=f"got {type(path).__name__}"):
+        write_tgf(path, [[0, 0, 0]])
+    with pytest.raises(InputError, match=f"got {type(path).__name__}"):
+        Rig.from_file(path)
+
+
+@pytest.mark.parametrize("joints", ["ab", ["a", "b"], {"a": 1}, [[0, 0], [1]]])
+def test_joints_that_are_not_numbers_are_a_rig_error(tmp_path, joints):
+    with pytest.raises(RigError, match="joints must be an array of numbers"):
+        TGF(joints=joints)
+    with pytest.raises(RigError, match="joints must be an array of numbers"):
+        write_tgf(tmp_path / "x.tgf", joints)
+
+
+@pytest.mark.parametrize("index, shown", [(2**63, "9223372036854775808"), (2**64, "18446744073709551616"),
+                                          (1e30, "1e+30")])
+def test_an_edge_index_past_int64_is_reported_as_given(index, shown):
+    with pytest.raises(RigError, match=rf"^bones refer to joint {re.escape(shown)}, but there are joints 0\.\.1$"):
+        TGF(joints=np.zeros((2, 3)), bones=[[0, index]])
 
 
 def test_tgf_dataclass_normalises_and_checks():

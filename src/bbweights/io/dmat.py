@@ -23,7 +23,8 @@ from itertools import chain
 import numpy as np
 
 from ..errors import FormatError, InputError
-from .mesh import _atomic_write, _floats, _shown, _write_text
+from .files import as_path, atomic_write, write_text
+from .tokens import parse_tokens, shown
 
 __all__ = ["read_dmat", "write_dmat"]
 
@@ -37,10 +38,10 @@ def _header(line: bytes, path: str, number: int) -> tuple[int, int]:
             raise ValueError
         cols, rows = int(tokens[0]), int(tokens[1])
     except ValueError:
-        raise FormatError(f"expected a header 'cols rows' (two integers), found '{_shown(text)}'",
+        raise FormatError(f"expected a header 'cols rows' (two integers), found '{shown(text)}'",
                           path, number) from None
     if cols < 0 or rows < 0:
-        raise FormatError(f"negative size in the header 'cols rows': '{_shown(text)}'", path, number)
+        raise FormatError(f"negative size in the header 'cols rows': '{shown(text)}'", path, number)
     return rows, cols
 
 
@@ -70,6 +71,8 @@ def read_dmat(path: str | os.PathLike) -> np.ndarray:
     FormatError
         Missing file, a bad header, an unparsable value, or a value count
         other than ``rows * cols`` (the message gives ``file:line:``).
+    InputError
+        ``path`` is not a path.
 
     Examples
     --------
@@ -79,7 +82,7 @@ def read_dmat(path: str | os.PathLike) -> np.ndarray:
     >>> read_dmat(p).tolist()
     [[1.0, 4.0], [2.0, 5.0], [3.0, 6.0]]
     """
-    path = os.fspath(path)
+    path = as_path(path)
     try:
         with open(path, "rb") as fh:
             data = fh.read()
@@ -115,7 +118,7 @@ def read_dmat(path: str | os.PathLike) -> np.ndarray:
         extra = int(np.searchsorted(np.cumsum(per_line), expected, side="right"))
         raise FormatError(f"expected rows * cols = {rows} * {cols} = {expected} values after the header, "
                           f"found {len(flat)}; the first extra one is here", path, extra + 2)
-    values = _floats(tokens, path, range(2, len(tokens) + 2))
+    values = parse_tokens(tokens, range(2, len(tokens) + 2), np.float64, path)
     return np.ascontiguousarray(values.reshape(cols, rows).T)
 
 
@@ -167,5 +170,5 @@ def write_dmat(path: str | os.PathLike, A, binary: bool = False) -> None:
         text = f"{cols} {rows}\n" + body + ("\n" if body else "")
 
         def write(tmp: str) -> None:
-            _write_text(tmp, text)
-    _atomic_write(path, write)
+            write_text(tmp, text)
+    atomic_write(path, write)

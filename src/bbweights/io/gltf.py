@@ -42,7 +42,7 @@ import numpy as np
 from .._arrays import index_array
 from ..errors import FormatError, InputError
 from ..geometry import boundary_faces, simplex_signed_volumes
-from .mesh import _atomic_write
+from .files import as_path, atomic_write
 
 if TYPE_CHECKING:  # io sits below rig in the layering: the rig is only read through its public methods
     from ..rig import Rig
@@ -365,8 +365,8 @@ def _glb(doc: dict, binary: bytes) -> bytes:
 
 
 def _gltf_path(path) -> str:
-    """``path`` as a string, or FormatError unless it ends in ``.glb`` or ``.gltf``."""
-    path = os.fspath(path)
+    """``path`` as a string, or FormatError unless it ends in ``.glb`` or ``.gltf`` (InputError: not a path)."""
+    path = as_path(path)
     ext = os.path.splitext(path)[1].lower()
     if ext not in GLTF_EXTENSIONS:
         raise FormatError(f"unknown glTF format '{ext or '(no extension)'}': supported extensions are "
@@ -386,7 +386,7 @@ def _write_document(path: str, doc: dict, binary: bytes) -> None:
         with open(tmp, "wb") as fh:
             fh.write(data)
 
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def write_gltf(path: str | os.PathLike, V, F, W, rig: "Rig", influences: int = 4,
@@ -441,7 +441,7 @@ def write_gltf(path: str | os.PathLike, V, F, W, rig: "Rig", influences: int = 4
     >>> W = [[1, 0], [0, 1], [0.5, 0.5]]
     >>> out = write_gltf(os.path.join(tempfile.mkdtemp(), "tri.glb"), V, [[0, 1, 2]], W, rig)
     >>> out.joints, out.influences, out.sets
-    (['point 0', 'point 1'], 2, 1)
+    (['handle 0 (point, joint 0)', 'handle 1 (point, joint 1)'], 2, 1)
     """
     path = _gltf_path(path)
     V = np.asarray(V, dtype=float)

@@ -25,6 +25,7 @@ import copy
 import json
 import os
 import struct
+import sys
 import urllib.parse
 import warnings
 from dataclasses import dataclass, field
@@ -34,7 +35,7 @@ import numpy as np
 from ..errors import FormatError, InputError
 from ..geometry import quaternion_matrices
 from .gltf import WEIGHT_TYPES, skin_weights
-from .mesh import _atomic_write
+from .files import as_path, atomic_write
 
 __all__ = ["GltfAsset", "Skin", "SkinnedPrimitive", "RigidPrimitive", "RebindReport", "SUPPORTED_EXTENSIONS"]
 
@@ -255,7 +256,8 @@ def trs_matrices(translation, rotation, scale) -> np.ndarray:
     t = np.asarray(translation, dtype=float).reshape(-1, 3)
     q = np.asarray(rotation, dtype=float).reshape(-1, 4)
     s = np.asarray(scale, dtype=float).reshape(-1, 3)
-    norm = np.linalg.norm(q, axis=1)
+    with np.errstate(over="ignore"):  # a huge component gives an infinite norm, refused below
+        norm = np.linalg.norm(q, axis=1)
     bad = np.flatnonzero(~(norm > 1e-12) | ~np.isfinite(norm))
     if len(bad):
         raise InputError(f"rotation {int(bad[0])} is {q[bad[0]].tolist()}: a rotation must be a non-zero "
@@ -306,6 +308,158 @@ def _triangles(indices: np.ndarray, mode: int) -> np.ndarray:
         F = np.stack([indices[i + 1], indices[i + 2], np.full(n - 2, indices[0])], axis=1)
     keep = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])
     return F[keep]
+
+
+def _shown(value, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _name(item: dict, default: str) -> str:
+    """``item["name"]`` where it is a non-empty string, else ``default``."""
+    name = item.get("name")
+    return name if isinstance(name, str) and name else default
+
+
+def _is_index(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _is_number(value) -> bool:
+    """A JSON number that converts to a double (JSON integers may have any number of digits)."""
+    return isinstance(value, float) or (isinstance(value, int) and not isinstance(value, bool)
+                                        and abs(value) <= sys.float_info.max)
+
+
+# Most zeros an accessor without a bufferView may ask for (count * components), beyond the file's own
+# size: such an accessor is a base for sparse values or a morph target over real data, never larger.
+_MAX_ZEROS = 2 ** 24
+
+
+def _check_document(doc: dict, path: str) -> None:
+    """Refuse, with FormatError naming the JSON path, values the reader uses whose type glTF 2.0 forbids.
+
+    Checked: the top-level arrays are arrays of objects; indices (buffers, buffer views, accessors,
+    nodes, meshes, skins) are integers >= 0 naming an existing item; counts, offsets and lengths are
+    integers >= 0; component types, accessor types and primitive modes are known; node transforms are
+    3, 4, 3 or 16 numbers; morph weights are numbers. Not checked: names (a non-string name is
+    replaced by ``"node i"`` etc.) and what only writing or animation sampling reads. Ranges inside
+    buffers and the skins' joints are checked where they are decoded.
+    """
+    def fail(where: str, expected: str, value) -> None:
+        raise FormatError(f"{where} must be {expected}, got {_shown(value)}", path)
+
+    def at(where: str, key: str) -> str:
+        return f"{where}.{key}" if where else key
+
+    def items(name: str) -> list:
+        value = doc.get(name, [])
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            fail(name, "an array of objects", value)
+        return value
+
+    arrays = {name: items(name) for name in ("buffers", "bufferViews", "accessors", "nodes", "scenes", "skins",
+                                               "meshes")}
+
+    def index(obj: dict, key: str, where: str, into: str | None = None, required: bool = False) -> None:
+        if key not in obj:
+            if required:
+                fail(at(where, key), "given", None)
+            return
+        v = obj[key]
+        if into is None:
+            if not _is_index(v):
+                fail(at(where, key), "an integer >= 0", v)
+        elif not _is_index(v) or v >= len(arrays[into]):
+            fail(at(where, key), f"an index into the {len(arrays[into])} {into}", v)
+
+    def indices(value, where: str, into: str) -> None:
+        if not isinstance(value, list) or not all(_is_index(v) and v < len(arrays[into]) for v in value):
+            fail(where, f"an array of indices into the {len(arrays[into])} {into}", value)
+
+    def numbers(obj: dict, key: str, where: str, length: int | None = None) -> None:
+        if key in obj:
+            v = obj[key]
+            if not isinstance(v, list) or not all(map(_is_number, v)) or (length is not None and len(v) != length):
+                fail(f"{where}.{key}", f"an array of {length or 'some'} numbers", v)
+
+    def one_of(obj: dict, key: str, where: str, allowed, required: bool = True) -> None:
+        if key not in obj and not required:
+            return
+        v = obj.get(key)
+        if isinstance(v, bool) or v not in allowed:
+            fail(f"{where}.{key}", f"one of {', '.join(map(str, allowed))}", v)
+
+    for key in ("extensionsUsed", "extensionsRequired"):
+        value = doc.get(key, [])
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            fail(key, "an array of strings", value)
+    if arrays["scenes"]:
+        index(doc, "scene", "", "scenes")
+    for i, buf in enumerate(arrays["buffers"]):
+        if "uri" in buf and not isinstance(buf["uri"], str):
+            fail(f"buffers[{i}].uri", "a string", buf["uri"])
+        index(buf, "byteLength", f"buffers[{i}]", required=True)
+    for i, view in enumerate(arrays["bufferViews"]):
+        where = f"bufferViews[{i}]"
+        index(view, "buffer", where, "buffers", required=True)
+        index(view, "byteOffset", where)
+        index(view, "byteLength", where, required=True)
+        index(view, "byteStride", where)  # 0 (not glTF's) reads as tightly packed, as an absent stride
+    size = sum(b["byteLength"] for b in arrays["buffers"])
+    for i, acc in enumerate(arrays["accessors"]):
+        where = f"accessors[{i}]"
+        one_of(acc, "componentType", where, tuple(_COMPONENTS))
+        one_of(acc, "type", where, tuple(_TYPES))
+        index(acc, "count", where, required=True)
+        index(acc, "bufferView", where, "bufferViews")
+        index(acc, "byteOffset", where)
+        if not isinstance(acc.get("normalized", False), bool):
+            fail(f"{where}.normalized", "true or false", acc["normalized"])
+        columns, rows = _TYPES[acc["type"]]
+        if "bufferView" not in acc and acc["count"] * columns * rows > max(_MAX_ZEROS, size):
+            fail(f"{where}.count", f"at most {max(_MAX_ZEROS, size) // (columns * rows)} for an accessor without "
+                 "a bufferView (its zeros would outgrow the file's buffers)", acc["count"])
+        if "sparse" in acc:
+            sparse = acc["sparse"]
+            if not isinstance(sparse, dict) or not all(isinstance(sparse.get(k), dict) for k in ("indices", "values")):
+                fail(f"{where}.sparse", "an object with 'count', 'indices' and 'values'", sparse)
+            index(sparse, "count", f"{where}.sparse", required=True)
+            for part in ("indices", "values"):
+                index(sparse[part], "bufferView", f"{where}.sparse.{part}", "bufferViews", required=True)
+                index(sparse[part], "byteOffset", f"{where}.sparse.{part}")
+            one_of(sparse["indices"], "componentType", f"{where}.sparse.indices", _SPARSE_INDEX)
+    for i, node in enumerate(arrays["nodes"]):
+        where = f"nodes[{i}]"
+        if "children" in node:
+            indices(node["children"], f"{where}.children", "nodes")
+        for key, length in (("translation", 3), ("rotation", 4), ("scale", 3), ("matrix", 16), ("weights", None)):
+            numbers(node, key, where, length)
+        index(node, "mesh", where, "meshes")
+        index(node, "skin", where, "skins")
+    for i, scene in enumerate(arrays["scenes"]):
+        if "nodes" in scene:
+            indices(scene["nodes"], f"scenes[{i}].nodes", "nodes")
+    for i, skin in enumerate(arrays["skins"]):
+        index(skin, "inverseBindMatrices", f"skins[{i}]", "accessors")
+    for i, mesh in enumerate(arrays["meshes"]):
+        numbers(mesh, "weights", f"meshes[{i}]")
+        prims = mesh.get("primitives")
+        if not isinstance(prims, list) or not all(isinstance(p, dict) for p in prims):
+            fail(f"meshes[{i}].primitives", "an array of objects", prims)
+        for p, prim in enumerate(prims):
+            where = f"meshes[{i}].primitives[{p}]"
+            targets = prim.get("targets", [])
+            if not isinstance(targets, list):
+                fail(f"{where}.targets", "an array of objects", targets)
+            for key, value in [("attributes", prim.get("attributes", {}))] + [
+                    (f"targets[{t}]", target) for t, target in enumerate(targets)]:
+                if not isinstance(value, dict):
+                    fail(f"{where}.{key}", "an object of accessor indices", value)
+                for name in value:
+                    index(value, name, f"{where}.{key}", "accessors")
+            index(prim, "indices", where, "accessors")
+            one_of(prim, "mode", where, tuple(range(7)), required=False)
 
 
 # ---------------------------------------------------------------------- the asset
@@ -360,7 +514,7 @@ class GltfAsset:
         self._skinned: list | None = None
         self._rigid: list | None = None
         nodes = document.get("nodes", [])
-        self.node_names = [n.get("name") or f"node {i}" for i, n in enumerate(nodes)]
+        self.node_names = [_name(n, f"node {i}") for i, n in enumerate(nodes)]
         self.parents, self._levels = self._hierarchy()
         self.in_scene = self._scene_mask()
         self.skins = [self._skin(i) for i in range(len(document.get("skins", [])))]
@@ -385,13 +539,15 @@ class GltfAsset:
         ------
         FormatError
             Not glTF 2.0 (bad magic, truncated GLB, chunk lengths that do not add up, bad JSON); a
+            value of the wrong type or an index to nothing (the message names its JSON path); a
             required extension not decoded here (see ``SUPPORTED_EXTENSIONS``); a missing external
             buffer or a broken data URI; a buffer shorter than its ``byteLength``; a node hierarchy
             with a cycle or a node with two parents; an unreadable skin's inverse bind matrices.
         InputError
-            A skin whose joints are not nodes, or whose inverse bind matrices are not invertible.
+            A skin whose joints are not nodes, or whose inverse bind matrices are not invertible;
+            ``path`` is not a path.
         """
-        path = os.fspath(path)
+        path = as_path(path)
         try:
             with open(path, "rb") as fh:
                 data = fh.read()
@@ -407,7 +563,8 @@ class GltfAsset:
                 raise FormatError(f"not a GLB file: it starts with {data[:4]!r}, not the magic b'glTF'", path)
             try:
                 document = json.loads(data.decode("utf-8-sig"))
-            except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            # ValueError: also an integer of over 4300 digits; RecursionError: arrays nested too deep.
+            except (ValueError, RecursionError) as exc:
                 raise FormatError(f"not glTF: the file is neither GLB nor JSON ({exc})", path) from exc
             binary = False
         if not isinstance(document, dict) or not isinstance(document.get("asset"), dict):
@@ -415,6 +572,7 @@ class GltfAsset:
         version = str(document["asset"].get("version", ""))
         if version.split(".")[0] != "2":
             raise FormatError(f"not glTF 2.0: asset.version is {version!r}", path)
+        _check_document(document, path)
         for name in document.get("extensionsRequired", []):
             if not _supported(name, SUPPORTED_EXTENSIONS):
                 raise FormatError(f"the asset requires the extension {name}, which bbweights does not decode "
@@ -453,7 +611,7 @@ class GltfAsset:
             raise FormatError("GLB without a JSON chunk first", path)
         try:
             document = json.loads(chunks[0][1].rstrip(b"\0").decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        except (ValueError, RecursionError) as exc:  # as for .gltf
             raise FormatError(f"the GLB's JSON chunk does not parse: {exc}", path) from exc
         bin_chunk = chunks[1][1] if len(chunks) > 1 and chunks[1][0] == _BIN_CHUNK else None
         extra = [c for c in chunks[1:] if c[1] is not bin_chunk]
@@ -604,7 +762,8 @@ class GltfAsset:
             if dtype.kind == "u":
                 return out.astype(np.float64) / (2.0 ** bits - 1)
             return np.maximum(out.astype(np.float64) / (2.0 ** (bits - 1) - 1), -1.0)
-        return out.astype(np.float64 if dtype.kind == "f" else np.int64)
+        with np.errstate(invalid="ignore"):  # a signalling NaN in the file becomes a quiet one
+            return out.astype(np.float64 if dtype.kind == "f" else np.int64)
 
     # ------------------------------------------------------------------ nodes
 
@@ -711,7 +870,8 @@ class GltfAsset:
                 raise InputError(f"overrides[{path!r}]: node {int(fixed[0])} '{self.node_names[fixed[0]]}' is "
                                  "given as a matrix, and glTF forbids animating such nodes")
             {"translation": t, "rotation": r, "scale": s}[path][nodes] = values
-        norm = np.linalg.norm(r, axis=1)
+        with np.errstate(over="ignore"):  # a huge component gives an infinite norm, refused below
+            norm = np.linalg.norm(r, axis=1)
         bad = np.flatnonzero(~(norm > 1e-12) | ~np.isfinite(norm) | ~np.isfinite(t).all(1) | ~np.isfinite(s).all(1))
         if len(bad):
             i = int(bad[0])
@@ -754,7 +914,7 @@ class GltfAsset:
 
     def _skin(self, index: int) -> Skin:
         skin = self.document["skins"][index]
-        name = skin.get("name") or f"skin {index}"
+        name = _name(skin, f"skin {index}")
         joints = skin.get("joints")
         n = len(self.parents)
         if (not isinstance(joints, list) or not joints
@@ -794,7 +954,7 @@ class GltfAsset:
     # ------------------------------------------------------------------ primitives
 
     def _mesh_name(self, mesh: int) -> str:
-        return self.document["meshes"][mesh].get("name") or f"mesh {mesh}"
+        return _name(self.document["meshes"][mesh], f"mesh {mesh}")
 
     def _geometry(self, node: int, mesh: int, p: int) -> tuple | None:
         """(positions, triangles, targets, morph weights) of a primitive, or None (with a warning) if it
@@ -813,11 +973,21 @@ class GltfAsset:
             raise FormatError(f"{label}: POSITION must be VEC3, got {X.shape[1]} components", self.path)
         n = len(X)
         indices = self._cached(prim["indices"]).ravel() if "indices" in prim else np.arange(n)
+        if indices.dtype.kind != "i":
+            raise FormatError(f"{label}: its indices must be unsigned integers, got a {indices.dtype} accessor "
+                              f"(accessors[{prim['indices']}] is normalized or float)", self.path)
         if len(indices) and (indices.min() < 0 or indices.max() >= n):
-            raise FormatError(f"{label}: an index is {int(indices.max())}, but POSITION has {n} vertices", self.path)
+            bad = int(indices.max() if indices.max() >= n else indices.min())
+            raise FormatError(f"{label}: an index is {bad}, but POSITION has {n} vertices", self.path)
         F = _triangles(np.asarray(indices, dtype=np.int64), mode)
-        targets = np.array([self._cached(t["POSITION"]) if "POSITION" in t else np.zeros((n, 3))
-                            for t in prim.get("targets", [])], dtype=float).reshape(-1, n, 3)
+        targets = np.zeros((len(prim.get("targets", [])), n, 3))
+        for t, target in enumerate(prim.get("targets", [])):
+            if "POSITION" in target:
+                D = self._cached(target["POSITION"])
+                if D.shape != (n, 3):
+                    raise FormatError(f"{label}: morph target {t} POSITION must be {n} VEC3 like the primitive's, "
+                                      f"got {D.shape[0]} rows of {D.shape[1]}", self.path)
+                targets[t] = D
         weights = np.concatenate([self.morph_weights(node, mesh), np.zeros(len(targets))])[:len(targets)]
         positions = X.astype(float) + np.einsum("t,tnc->nc", weights, targets)
         return positions, F, targets, weights
@@ -896,9 +1066,12 @@ class GltfAsset:
             if j.shape != (n, 4) or w.shape != (n, 4):
                 raise FormatError(f"{label}: JOINTS_{s} / WEIGHTS_{s} must be {n} VEC4, got {j.shape} and "
                                   f"{w.shape}", self.path)
+            if j.dtype.kind != "i":
+                raise FormatError(f"{label}: JOINTS_{s} must hold unsigned integers, got a {j.dtype} accessor "
+                                  "(normalized or float)", self.path)
             if len(j) and (j.min() < 0 or j.max() >= k):
-                raise FormatError(f"{label}: JOINTS_{s} holds joint {int(j.max())}, but the skin has {k} joints",
-                                  self.path)
+                bad = int(j.max() if j.max() >= k else j.min())
+                raise FormatError(f"{label}: JOINTS_{s} holds joint {bad}, but the skin has {k} joints", self.path)
             J.append(j.astype(np.int64))
             W.append(w.astype(float))
             s += 1
@@ -1000,7 +1173,7 @@ class GltfAsset:
         >>> report.sets, GltfAsset.read(report.path).skinned_primitives()[0].dense_weights().tolist()
         ([1], [[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
         """
-        out_path = os.fspath(path)
+        out_path = as_path(path)
         ext = os.path.splitext(out_path)[1].lower()
         out_folder = os.path.dirname(os.path.abspath(out_path))
         in_folder = os.path.dirname(os.path.abspath(self.path))
@@ -1088,7 +1261,7 @@ class GltfAsset:
         written = []
         try:
             for file, content in files:
-                _atomic_write(file, lambda tmp, content=content: _write_bytes(tmp, content))
+                atomic_write(file, lambda tmp, content=content: _write_bytes(tmp, content))
                 written.append(file)
         except FormatError:
             for file in written:

@@ -1,7 +1,7 @@
 """Dense matrices (weights, poses) in ``.dmat``, ``.npy`` or ``.csv``, chosen by extension.
 
 * ``.dmat``: libigl's format (:mod:`bbweights.io.dmat`); written ASCII, read ASCII or binary.
-* ``.npy``: numpy's format, read without pickles.
+* ``.npy``: numpy's format, read without pickles, its header checked against the data that follows.
 * ``.csv``: one row per line, comma-separated, no header; values printed with
   ``repr`` so a round trip is exact. An empty file is a ``(0, 0)`` matrix (a
   matrix with rows but no columns writes as an empty file too).
@@ -10,14 +10,17 @@ Matrices are float64 and 2-D: a 1-D array is one column.
 """
 from __future__ import annotations
 
+import io
 import os
+import tokenize
 from typing import Callable
 
 import numpy as np
 
 from ..errors import FormatError, InputError
 from .dmat import read_dmat, write_dmat
-from .mesh import _atomic_write, _floats, _format_rows, _read_text, _split_extension, _write_text
+from .files import as_path, atomic_write, read_text, split_extension, write_text
+from .tokens import format_rows, parse_tokens
 
 __all__ = ["read_matrix", "write_matrix"]
 
@@ -36,16 +39,31 @@ def _as_matrix(A, what: str) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- npy
 def _read_npy(path: str) -> np.ndarray:
+    """The array of an ``.npy`` file, its header checked against the file's size before any allocation."""
     try:
-        A = np.load(path, allow_pickle=False)
+        with open(path, "rb") as fh:
+            data = fh.read()
     except OSError as exc:
         raise FormatError(f"cannot read the file: {exc.strerror or exc}", path) from exc
-    except ValueError as exc:  # not an .npy file, or it holds pickled objects
+    stream, npy = io.BytesIO(data), np.lib.format
+    try:
+        version = npy.read_magic(stream)
+        if version not in ((1, 0), (2, 0), (3, 0)):
+            raise ValueError(f"unknown .npy format version {version}")
+        # 3.0 differs from 2.0 only by a UTF-8 header, which numeric dtypes do not need.
+        read_header = npy.read_array_header_1_0 if version == (1, 0) else npy.read_array_header_2_0
+        shape, fortran, dtype = read_header(stream)
+    # numpy parses the header's Python literal with tokenize and ast: a broken one raises any of these.
+    except (ValueError, TypeError, EOFError, SyntaxError, tokenize.TokenError) as exc:
         raise FormatError(f"not a readable .npy array: {exc}", path) from exc
-    if not isinstance(A, np.ndarray) or A.ndim not in (1, 2) or A.dtype.kind not in "biuf":
-        shape = getattr(A, "shape", None)
-        raise FormatError(f"expected a 1-D or 2-D numeric array, found shape {shape}, "
-                          f"dtype {getattr(A, 'dtype', type(A).__name__)}", path)
+    if len(shape) not in (1, 2) or dtype.kind not in "biuf" or dtype.hasobject:
+        raise FormatError(f"expected a 1-D or 2-D numeric array, found shape {shape}, dtype {dtype}", path)
+    count, start = int(np.prod(shape, dtype=object)), stream.tell()
+    if min(shape) < 0 or count * dtype.itemsize != len(data) - start:
+        raise FormatError(f"the header declares shape {shape} of {dtype} ({count * dtype.itemsize} bytes), but "
+                          f"{len(data) - start} bytes of data follow it", path)
+    A = np.frombuffer(data, dtype=dtype, count=count, offset=start).reshape(shape, order="F" if fortran else "C")
+    A = A.copy()  # writeable, C-ordered, and no longer tied to the bytes read
     return _as_matrix(A, path)
 
 
@@ -56,7 +74,7 @@ def _write_npy(path: str, M: np.ndarray) -> None:
 
 # ---------------------------------------------------------------------------- csv
 def _read_csv(path: str) -> np.ndarray:
-    lines = _read_text(path).split("\n")
+    lines = read_text(path).split("\n")
     at = [i for i, line in enumerate(lines) if line.strip()]
     if not at:
         return np.zeros((0, 0))
@@ -68,14 +86,14 @@ def _read_csv(path: str) -> np.ndarray:
         raise FormatError(f"expected {int(widths[0])} comma-separated values as on the first row, "
                           f"found {int(widths[k])}", path, at[k] + 1)
     # float() ignores the surrounding blanks; an empty field fails it.
-    values = _floats(rows, path, np.asarray(at) + 1)
+    values = parse_tokens(rows, np.asarray(at) + 1, np.float64, path)
     return values.reshape(len(rows), int(widths[0]))
 
 
 def _write_csv(path: str, M: np.ndarray) -> None:
     rows, cols = M.shape
-    text = _format_rows(",".join(["%s"] * cols) + "\n", M, rows) if cols else ""
-    _write_text(path, text)
+    text = format_rows(",".join(["%s"] * cols) + "\n", M, rows) if cols else ""
+    write_text(path, text)
 
 
 # ---------------------------------------------------------------------------- dispatch
@@ -89,7 +107,7 @@ _WRITERS: dict[str, Callable[[str, np.ndarray], None]] = {".dmat": _write_dmat_a
 
 
 def _extension(path: str, table: dict) -> str:
-    ext = _split_extension(path)[1]
+    ext = split_extension(path)[1]
     if ext not in table:
         raise FormatError(f"unknown matrix format '{ext or '(no extension)'}': supported extensions are "
                           f"{', '.join(sorted(table))}", path)
@@ -113,7 +131,10 @@ def read_matrix(path: str | os.PathLike) -> np.ndarray:
     ------
     FormatError
         Unknown extension, missing file, malformed contents (``file:line:``
-        for text formats), or an ``.npy`` array that is not 1-D/2-D numeric.
+        for text formats), or an ``.npy`` array that is not 1-D/2-D numeric
+        or whose header does not match its data.
+    InputError
+        ``path`` is not a path.
 
     Examples
     --------
@@ -123,7 +144,7 @@ def read_matrix(path: str | os.PathLike) -> np.ndarray:
     >>> read_matrix(p).tolist()
     [[0.5, 0.5], [1.0, 0.0]]
     """
-    path = os.fspath(path)
+    path = as_path(path)
     return _READERS[_extension(path, _READERS)](path)
 
 
@@ -153,7 +174,7 @@ def write_matrix(path: str | os.PathLike, A) -> None:
     >>> open(p).read()
     '0.1,2.0\\n'
     """
-    target = os.fspath(path)
+    target = as_path(path)
     writer = _WRITERS[_extension(target, _WRITERS)]
     M = _as_matrix(A, "A")
-    _atomic_write(target, lambda tmp: writer(tmp, M))
+    atomic_write(target, lambda tmp: writer(tmp, M))

@@ -19,20 +19,19 @@ from __future__ import annotations
 
 import os
 import re
-import uuid
 from dataclasses import dataclass, field
-from itertools import chain
 from typing import Callable, Sequence
 
 import numpy as np
 
-from .._arrays import concatenated_ranges, index_array
+from .._arrays import concatenated_ranges, float_array, index_array
 from .._optional import require
 from ..errors import FormatError, MeshError
+from .files import PathLike, WriteFailed, as_path, atomic_write, read_text, split_extension, write_text
+from .tokens import format_rows, parse_tokens, shown
 
-__all__ = ["MeshData", "MeshFormat", "read_mesh", "write_mesh", "register_format", "supported_extensions"]
-
-PathLike = str | os.PathLike
+__all__ = ["MeshData", "MeshFormat", "read_mesh", "write_mesh", "register_format", "supported_extensions",
+           "format_for"]
 
 
 # ---------------------------------------------------------------------------- data
@@ -61,8 +60,8 @@ class MeshData:
     Raises
     ------
     MeshError
-        Vertices not (n, 2) or (n, 3); element arrays of the wrong shape,
-        not integer, or indexing past the vertices.
+        Vertices not numbers or not (n, 2) or (n, 3); element arrays of the
+        wrong shape, not integer, or indexing past the vertices.
 
     Examples
     --------
@@ -77,7 +76,7 @@ class MeshData:
     path: str | None = None
 
     def __post_init__(self):
-        V = np.asarray(self.vertices, dtype=np.float64)
+        V = float_array(self.vertices, "vertices", MeshError)
         if V.ndim != 2 or V.shape[1] not in (2, 3):
             raise MeshError(f"vertices must have shape (n, 2) or (n, 3), got {V.shape}")
         object.__setattr__(self, "vertices", V)
@@ -121,102 +120,7 @@ class MeshData:
         return self.vertices[:, :2].copy()
 
 
-# ---------------------------------------------------------------------------- file helpers
-def _read_text(path: str) -> str:
-    """The file's text (UTF-8, falling back to Latin-1 so any bytes decode). Raises FormatError."""
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read()
-    except OSError as exc:
-        raise FormatError(f"cannot read the file: {exc.strerror or exc}", path) from exc
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        # Latin-1 maps every byte, so a stray byte shows up as a parse error with its line.
-        return data.decode("latin-1")
-
-
-def _split_extension(name: str) -> tuple[str, str]:
-    root, ext = os.path.splitext(name)
-    return root, ext.lower()
-
-
-class _WriteFailed(Exception):
-    """Raised by a writer for a reason other than an OSError; becomes FormatError naming the target."""
-
-
-def _atomic_write(path: PathLike, write: Callable[[str], None]) -> None:
-    """Run ``write(tmp)`` on a fresh file in the target's folder, then move it onto ``path``.
-
-    A failure (in ``write`` or in the move) removes the temporary file, so the
-    target is either the complete new file or untouched. OSErrors and
-    ``_WriteFailed`` become FormatError naming ``path`` (not the temporary file).
-    """
-    target = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(target))
-    root, ext = _split_extension(os.path.basename(target))
-    # Keep the extension: writers that look at it (meshio, numpy) see the real format.
-    # (The name is cut so that the temporary name stays within file-name length limits.)
-    tmp = os.path.join(folder, f".{root[:100]}.{uuid.uuid4().hex[:12]}.tmp{ext[:20]}")
-    try:
-        # os.open with 0o666 lets the umask decide the mode, as a plain open() would.
-        os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-    except OSError as exc:
-        raise FormatError(f"cannot write the file: {exc.strerror or exc}", target) from exc
-    done = False
-    try:
-        write(tmp)
-        os.replace(tmp, target)
-        done = True
-    except _WriteFailed as exc:
-        raise FormatError(str(exc), target) from exc.__cause__
-    except FormatError:
-        raise
-    except OSError as exc:
-        raise FormatError(f"cannot write the file: {exc.strerror or exc}", target) from exc
-    finally:
-        if not done:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-
-
-def _write_text(path: str, text: str) -> None:
-    with open(path, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write(text)
-
-
-def _format_rows(template: str, values: np.ndarray, n_rows: int) -> str:
-    """``template`` (one row, ``%s`` per value) repeated ``n_rows`` times and filled in C.
-
-    ``tolist`` gives Python floats, whose ``%s`` is their ``repr``: the shortest
-    string that reads back to the same double. Integers print as integers.
-    """
-    if n_rows == 0:
-        return ""
-    return (template * n_rows) % tuple(values.ravel().tolist())
-
-
-def _parse_block(rows: Sequence[Sequence[str]], lines: Sequence[int], dtype, path: str,
-                 explain: Callable[[int], str]) -> np.ndarray:
-    """Flat array of all tokens of ``rows`` as ``dtype``.
-
-    On a bad token the rows are retried one at a time (error path only) to
-    raise FormatError at the 1-based line ``lines[i]`` with ``explain(i)``.
-    """
-    try:
-        return np.array(list(chain.from_iterable(rows)), dtype=dtype)
-    except (ValueError, OverflowError):
-        pass
-    for i, row in enumerate(rows):
-        try:
-            np.array(row, dtype=dtype)
-        except (ValueError, OverflowError):
-            raise FormatError(explain(i), path, lines[i]) from None
-    raise FormatError("unparsable numbers", path)  # unreachable: some row failed above
-
-
+# ---------------------------------------------------------------------------- tables
 def _fast_table(lines: Sequence[str], dtype, columns: Sequence[int] | None = None) -> np.ndarray | None:
     """``(len(lines), k)`` array parsed in C by ``numpy.loadtxt``, or None when some line does not fit.
 
@@ -249,7 +153,7 @@ def _read_table(lines: Sequence[str], line_numbers: Sequence[int], width: int, d
     if len(short):
         raise FormatError(explain(int(short[0])), path, line_numbers[int(short[0])])
     rows = [row[skip:skip + width] for row in rows]
-    return _parse_block(rows, line_numbers, dtype, path, explain).reshape(-1, width)
+    return parse_tokens(rows, line_numbers, dtype, path, explain).reshape(-1, width)
 
 
 def _fan_triangulate(corners: np.ndarray, sizes: np.ndarray) -> np.ndarray:
@@ -280,56 +184,61 @@ def _strip_comments(lines: list[str]) -> tuple[list[str], list[int]]:
 
 def _check_range(idx: np.ndarray, n_vertices: int, row_lines: np.ndarray, per_row: np.ndarray | int,
                  path: str, base: int, what: str) -> None:
-    """FormatError at the line of the first index outside ``[0, n_vertices)`` (``base`` for the message)."""
-    bad = np.flatnonzero((idx < 0) | (idx >= n_vertices))
+    """FormatError at the line of the first index, as written (counting from ``base``), outside the vertices.
+
+    No arithmetic on ``idx``: an index near the int64 limits must not wrap around.
+    """
+    bad = np.flatnonzero((idx < base) | (idx > n_vertices - 1 + base))
     if len(bad) == 0:
         return
     k = int(bad[0])
     row = k // per_row if np.isscalar(per_row) else int(np.searchsorted(np.cumsum(per_row), k, side="right"))
-    raise FormatError(f"{what} refers to vertex {int(idx[k]) + base}, but the file has "
+    raise FormatError(f"{what} refers to vertex {int(idx[k])}, but the file has "
                       f"{n_vertices} vertices (numbered {base}..{n_vertices - 1 + base})",
                       path, int(row_lines[row]))
-
-
-def _shown(text: str, limit: int = 60) -> str:
-    text = text.strip()
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _floats(rows, path: str, lines) -> np.ndarray:
-    """All tokens of ``rows`` (lists of strings) as one float64 array, or FormatError at the first non-number.
-
-    ``lines[i]`` is the 1-based file line of ``rows[i]``.
-    """
-    try:
-        return np.array(list(chain.from_iterable(rows)), dtype=np.float64)
-    except ValueError:
-        pass
-    for row, line in zip(rows, lines):
-        for t in row:
-            try:
-                float(t)
-            except ValueError:
-                raise FormatError(f"expected a number, found '{_shown(t)}'", path, int(line)) from None
-    raise FormatError("expected numbers", path)  # unreachable: some token failed above
 
 
 # ---------------------------------------------------------------------------- OBJ
 _OBJ_V = {"v ", "v\t", "v", "v\r"}
 _OBJ_F = {"f ", "f\t", "f", "f\r"}
 _OBJ_SLASH = re.compile(r"/\S*")  # "7/3/2", "7//2" -> "7": only the position index matters
+# Numbers a 'v' line may hold: x y z, x y z w (the OBJ specification's weight of rational curves and
+# surfaces), x y z r g b (the per-vertex colour extension of MeshLab, ZBrush, tinyobjloader).
+_OBJ_V_WIDTHS = (3, 4, 6)
+
+
+def _obj_vertices(bodies: list[str], line_numbers: list[int], path: str) -> np.ndarray:
+    """(n, 3) float: x y z of the 'v' lines (``bodies``: what follows each 'v'); w and colours are dropped.
+
+    Raises FormatError at the first line holding another count of numbers, or
+    something that is not a number (a trailing ``# comment`` is allowed).
+    """
+    if not bodies:
+        return np.zeros((0, 3))
+    table = _fast_table(bodies, np.float64)  # every 'v' line as wide as the first: the usual file
+    if table is not None and table.shape[1] in _OBJ_V_WIDTHS:
+        return np.ascontiguousarray(table[:, :3])
+    rows = [(b[:b.index("#")] if "#" in b else b).split() for b in bodies]
+    widths = np.fromiter(map(len, rows), dtype=np.int64, count=len(rows))
+    bad = np.flatnonzero(~np.isin(widths, _OBJ_V_WIDTHS))
+    if len(bad):
+        k = int(bad[0])
+        raise FormatError(f"expected 3 numbers after 'v', found '{shown(bodies[k])}' ({int(widths[k])} numbers; "
+                          "a 'v' line holds x y z, x y z w or x y z r g b)", path, line_numbers[k])
+    flat = parse_tokens(rows, line_numbers, np.float64, path,
+                        lambda k: f"expected 3 numbers after 'v' (x y z, then w or r g b), found '{shown(bodies[k])}'")
+    starts = np.cumsum(widths) - widths
+    return flat[starts[:, None] + np.arange(3)]
 
 
 def _read_obj(path: str) -> MeshData:
-    lines = [line.lstrip() for line in _read_text(path).split("\n")]
+    lines = [line.lstrip() for line in read_text(path).split("\n")]
     v_at = [i for i, line in enumerate(lines) if line[:2] in _OBJ_V]
     f_at = [i for i, line in enumerate(lines) if line[:2] in _OBJ_F]
     if not f_at:
         raise FormatError(f"no faces ('f' lines) found among {len(lines)} lines: the file has no elements", path)
 
-    # Columns after x y z (w, or per-vertex colours) are ignored.
-    V = _read_table([lines[i] for i in v_at], [i + 1 for i in v_at], 3, np.float64, path,
-                    lambda k: f"expected 3 numbers after 'v', found '{_shown(lines[v_at[k]][1:])}'", skip=1)
+    V = _obj_vertices([lines[i][1:] for i in v_at], [i + 1 for i in v_at], path)
 
     f_body = _OBJ_SLASH.sub("", "\n".join(lines[i][1:] for i in f_at)).split("\n")
     f_lines = np.array(f_at, dtype=np.int64) + 1
@@ -341,10 +250,10 @@ def _read_obj(path: str) -> MeshData:
         sizes = np.fromiter(map(len, f_rows), dtype=np.int64, count=len(f_rows))
         if sizes.min() < 3:
             k = int(np.argmax(sizes < 3))
-            raise FormatError(f"expected at least 3 vertex indices after 'f', found '{_shown(lines[f_at[k]][1:])}'",
+            raise FormatError(f"expected at least 3 vertex indices after 'f', found '{shown(lines[f_at[k]][1:])}'",
                               path, int(f_lines[k]))
-        raw = _parse_block(f_rows, f_lines, np.int64, path, lambda k: "expected integer vertex indices after "
-                           f"'f', found '{_shown(lines[f_at[k]][1:])}'")
+        raw = parse_tokens(f_rows, f_lines, np.int64, path, lambda k: "expected integer vertex indices after "
+                           f"'f', found '{shown(lines[f_at[k]][1:])}'")
     owner = np.repeat(np.arange(len(sizes)), sizes)
     if np.any(raw == 0):
         k = int(np.argmax(raw == 0))
@@ -364,12 +273,12 @@ def _read_obj(path: str) -> MeshData:
 
 
 def _write_obj(path: str, V: np.ndarray, F: np.ndarray, T: np.ndarray) -> None:
-    _write_text(path, _format_rows("v %s %s %s\n", V, len(V)) + _format_rows("f %s %s %s\n", F + 1, len(F)))
+    write_text(path, format_rows("v %s %s %s\n", V, len(V)) + format_rows("f %s %s %s\n", F + 1, len(F)))
 
 
 # ---------------------------------------------------------------------------- OFF
 def _read_off(path: str) -> MeshData:
-    content, numbers = _strip_comments(_read_text(path).split("\n"))
+    content, numbers = _strip_comments(read_text(path).split("\n"))
     if not content:
         raise FormatError("the file is empty: expected an 'OFF' header", path)
     head = content[0].split()
@@ -387,7 +296,7 @@ def _read_off(path: str) -> MeshData:
     try:
         nv, nf = int(head[0]), int(head[1])
     except (ValueError, IndexError):
-        raise FormatError(f"expected the counts 'vertices faces edges', found '{_shown(' '.join(head))}'",
+        raise FormatError(f"expected the counts 'vertices faces edges', found '{shown(' '.join(head))}'",
                           path, count_line) from None
     if nv < 0 or nf < 0:
         raise FormatError(f"negative counts {nv} vertices, {nf} faces", path, count_line)
@@ -398,13 +307,13 @@ def _read_off(path: str) -> MeshData:
                           f"{len(content) - pos} data lines follow", path, count_line)
 
     V = _read_table(content[pos:pos + nv], numbers[pos:pos + nv], 3, np.float64, path,
-                    lambda k: f"expected 3 vertex coordinates, found '{_shown(content[pos + k])}'")
+                    lambda k: f"expected 3 vertex coordinates, found '{shown(content[pos + k])}'")
 
     f_text = content[pos + nv:pos + nv + nf]
     f_lines = np.asarray(numbers[pos + nv:pos + nv + nf], dtype=np.int64)
 
     def face_error(k: int) -> str:
-        return f"expected 'k i1 ... ik' (k >= 3 vertex indices), found '{_shown(f_text[k])}'"
+        return f"expected 'k i1 ... ik' (k >= 3 vertex indices), found '{shown(f_text[k])}'"
 
     table = _fast_table(f_text, np.int64)
     if table is not None and table.shape[1] >= 4 and np.all(table[:, 0] == table.shape[1] - 1):
@@ -412,20 +321,20 @@ def _read_off(path: str) -> MeshData:
     else:
         f_rows = [line.split() for line in f_text]
         width = np.fromiter(map(len, f_rows), dtype=np.int64, count=nf)
-        sizes = _parse_block([row[:1] for row in f_rows], f_lines, np.int64, path, face_error)
-        short = np.flatnonzero((sizes < 3) | (width < sizes + 1))
+        sizes = parse_tokens([row[:1] for row in f_rows], f_lines, np.int64, path, face_error)
+        short = np.flatnonzero((sizes < 3) | (sizes > width - 1))  # not sizes + 1: k may be 2**63 - 1
         if len(short):
             raise FormatError(face_error(int(short[0])), path, int(f_lines[short[0]]))
         # Face colours after the k indices are ignored.
-        corners = _parse_block([row[1:int(s) + 1] for row, s in zip(f_rows, sizes)], f_lines, np.int64, path,
+        corners = parse_tokens([row[1:int(s) + 1] for row, s in zip(f_rows, sizes)], f_lines, np.int64, path,
                                face_error)
     _check_range(corners, nv, f_lines, sizes, path, 0, "face")
     return MeshData(vertices=V, triangles=_fan_triangulate(corners, sizes), path=path)
 
 
 def _write_off(path: str, V: np.ndarray, F: np.ndarray, T: np.ndarray) -> None:
-    _write_text(path, f"OFF\n{len(V)} {len(F)} 0\n" + _format_rows("%s %s %s\n", V, len(V))
-                + _format_rows("3 %s %s %s\n", F, len(F)))
+    write_text(path, f"OFF\n{len(V)} {len(F)} 0\n" + format_rows("%s %s %s\n", V, len(V))
+                + format_rows("3 %s %s %s\n", F, len(F)))
 
 
 # ---------------------------------------------------------------------------- MEDIT .mesh
@@ -433,7 +342,7 @@ _MEDIT_ELEMENTS = {"triangles": 3, "tetrahedra": 4}
 
 
 def _read_medit(path: str) -> MeshData:
-    content, numbers = _strip_comments(_read_text(path).split("\n"))
+    content, numbers = _strip_comments(read_text(path).split("\n"))
     dimension = 3
     V = None
     elements = {}
@@ -443,7 +352,7 @@ def _read_medit(path: str) -> MeshData:
         tokens = content[i].split()
         keyword = tokens[0]
         if not keyword[0].isalpha():
-            raise FormatError(f"expected a keyword such as 'Vertices' or 'Tetrahedra', found '{_shown(content[i])}'",
+            raise FormatError(f"expected a keyword such as 'Vertices' or 'Tetrahedra', found '{shown(content[i])}'",
                               path, numbers[i])
         if keyword.lower() == "end":
             break
@@ -458,7 +367,7 @@ def _read_medit(path: str) -> MeshData:
         try:
             value = int(rest[0])
         except ValueError:
-            raise FormatError(f"expected an integer after '{keyword}', found '{_shown(' '.join(rest))}'",
+            raise FormatError(f"expected an integer after '{keyword}', found '{shown(' '.join(rest))}'",
                               path, numbers[at]) from None
         first = at + 1
         name = keyword.lower()
@@ -482,11 +391,11 @@ def _read_medit(path: str) -> MeshData:
             dtype = np.float64 if name == "vertices" else np.int64
             # The reference column (and anything after it) is ignored.
             values = _read_table(block, block_lines, width, dtype, path,
-                                 lambda k: f"'{keyword}' row: expected {what}, found '{_shown(block[k])}'")
+                                 lambda k: f"'{keyword}' row: expected {what}, found '{shown(block[k])}'")
             if name == "vertices":
                 V = values
             else:
-                elements[name] = values - 1  # MEDIT counts vertices from 1
+                elements[name] = values  # counting from 1, as written, until checked
                 element_lines[name] = np.asarray(block_lines, dtype=np.int64)
         # Other sections (Edges, Corners, Normals, ...) are skipped: one row per line.
         i = first + value
@@ -496,18 +405,19 @@ def _read_medit(path: str) -> MeshData:
         raise FormatError("no 'Triangles' or 'Tetrahedra' rows: the file has no elements", path)
     for name, E in elements.items():
         _check_range(E.ravel(), len(V), element_lines[name], E.shape[1], path, 1, f"'{name.capitalize()}' row")
+        elements[name] = E - 1  # MEDIT counts vertices from 1
     return MeshData(vertices=V, triangles=elements.get("triangles"), tetrahedra=elements.get("tetrahedra"),
                     path=path)
 
 
 def _write_medit(path: str, V: np.ndarray, F: np.ndarray, T: np.ndarray) -> None:
-    parts = ["MeshVersionFormatted 2\nDimension 3\n", f"Vertices\n{len(V)}\n", _format_rows("%s %s %s 0\n", V, len(V))]
+    parts = ["MeshVersionFormatted 2\nDimension 3\n", f"Vertices\n{len(V)}\n", format_rows("%s %s %s 0\n", V, len(V))]
     if len(F):
-        parts += [f"Triangles\n{len(F)}\n", _format_rows("%s %s %s 0\n", F + 1, len(F))]
+        parts += [f"Triangles\n{len(F)}\n", format_rows("%s %s %s 0\n", F + 1, len(F))]
     if len(T):
-        parts += [f"Tetrahedra\n{len(T)}\n", _format_rows("%s %s %s %s 0\n", T + 1, len(T))]
+        parts += [f"Tetrahedra\n{len(T)}\n", format_rows("%s %s %s %s 0\n", T + 1, len(T))]
     parts.append("End\n")
-    _write_text(path, "".join(parts))
+    write_text(path, "".join(parts))
 
 
 # ---------------------------------------------------------------------------- meshio formats
@@ -573,7 +483,7 @@ def _meshio_writer(file_format: str, gmsh_tags: bool = False,
         except OSError:
             raise
         except Exception as exc:  # noqa: BLE001 - meshio's writers raise assorted types
-            raise _WriteFailed(f"meshio cannot write it as {file_format}: {type(exc).__name__}: {exc}") from exc
+            raise WriteFailed(f"meshio cannot write it as {file_format}: {type(exc).__name__}: {exc}") from exc
 
     return write
 
@@ -645,8 +555,9 @@ register_format("VTK", [".vtk"], _meshio_reader("vtk"), _meshio_writer("vtk"), t
 register_format("VTK XML", [".vtu"], _meshio_reader("vtu"), _meshio_writer("vtu"), tetrahedra=True)
 
 
-def _format_for(path: str) -> MeshFormat:
-    ext = _split_extension(path)[1]
+def format_for(path: str) -> MeshFormat:
+    """The registered format of ``path``'s extension (:func:`register_format`), or FormatError naming the known ones."""
+    ext = split_extension(path)[1]
     fmt = _FORMATS.get(ext)
     if fmt is None:
         raise FormatError(f"unknown mesh format '{ext or '(no extension)'}': supported extensions are "
@@ -664,7 +575,8 @@ def read_mesh(path: PathLike) -> MeshData:
         A ``.obj``, ``.off``, ``.mesh`` (MEDIT), ``.ply``, ``.stl``, ``.msh``
         (gmsh), ``.vtk`` or ``.vtu`` file (see :func:`supported_extensions`).
         OBJ and OFF polygons are fan-triangulated; OBJ ``v/vt/vn`` corners and
-        negative (relative) indices are understood.
+        negative (relative) indices are understood. An OBJ ``v`` line holds
+        ``x y z``, ``x y z w`` or ``x y z r g b``; ``w`` and colours are dropped.
 
     Returns
     -------
@@ -679,6 +591,8 @@ def read_mesh(path: PathLike) -> MeshData:
         Unknown extension, missing or unreadable file, a malformed line (the
         message gives ``file:line:``), an index past the vertices, or a file
         with no triangles or tetrahedra.
+    InputError
+        ``path`` is not a path (a list, a dict, None, ...).
 
     Examples
     --------
@@ -689,8 +603,8 @@ def read_mesh(path: PathLike) -> MeshData:
     >>> m.vertices.shape, m.triangles.tolist(), m.dim
     ((3, 3), [[0, 1, 2]], 2)
     """
-    path = os.fspath(path)
-    fmt = _format_for(path)
+    path = as_path(path)
+    fmt = format_for(path)
     if os.path.isdir(path):
         raise FormatError("cannot read the file: it is a folder", path)
     return fmt.read(path)
@@ -714,8 +628,10 @@ def write_mesh(path: PathLike, V, F=None, T=None) -> None:
     Raises
     ------
     MeshError
-        ``V`` not (n, 2) or (n, 3); ``F`` or ``T`` of the wrong shape, not
-        integer or out of range; neither triangles nor tetrahedra given.
+        ``V`` not numbers or not (n, 2) or (n, 3); ``F`` or ``T`` of the wrong
+        shape, not integer or out of range; neither triangles nor tetrahedra given.
+    InputError
+        ``path`` is not a path.
     FormatError
         Unknown extension, tetrahedra for a surface-only format, or the file
         cannot be written (nothing is left at ``path`` then).
@@ -728,9 +644,9 @@ def write_mesh(path: PathLike, V, F=None, T=None) -> None:
     >>> read_mesh(p).vertices.tolist()
     [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
     """
-    target = os.fspath(path)
-    fmt = _format_for(target)
-    V = np.asarray(V, dtype=np.float64)
+    target = as_path(path)
+    fmt = format_for(target)
+    V = float_array(V, "V", MeshError)
     if V.ndim != 2 or V.shape[1] not in (2, 3):
         raise MeshError(f"V must have shape (n, 2) or (n, 3), got {V.shape}")
     F = _index_block(F, "F", 3, len(V))
@@ -742,4 +658,4 @@ def write_mesh(path: PathLike, V, F=None, T=None) -> None:
                           f"{', '.join(sorted(e for e, f in _FORMATS.items() if f.tetrahedra))}", target)
     if V.shape[1] == 2:
         V = np.hstack([V, np.zeros((len(V), 1))])  # a new array: the caller's V is untouched
-    _atomic_write(target, lambda tmp: fmt.write(tmp, V, F, T))
+    atomic_write(target, lambda tmp: fmt.write(tmp, V, F, T))

@@ -10,6 +10,10 @@ Layout::
     ...              is_bone, is_pseudo, is_cage; further columns are ignored
     #                the second '#' ends the edges; anything after it is ignored
 
+A file with no '#' line at all holds joints only (libigl's ``readTGF`` reads it
+so): it is read as such, with a warning, since the format's files end their
+joints with '#' even when no edges follow (``1 x y z``, ..., ``#``, ``#``).
+
 Which edges are bones. libigl's ``readTGF`` puts an edge in ``BE`` only when
 ``is_bone == 1``, yet its tutorials use the every-edge list ``E`` as the bones,
 so files written by hand with bare ``i j`` lines mean bones. We follow both:
@@ -23,33 +27,22 @@ so files written by hand with bare ``i j`` lines mean bones. We follow both:
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._arrays import float_array, index_array
 from ..errors import FormatError, RigError
-from .mesh import _atomic_write, _format_rows, _parse_block, _read_text, _shown, _write_text
+from .files import as_path, atomic_write, read_text, write_text
+from .tokens import format_rows, parse_tokens, shown
 
 __all__ = ["TGF", "read_tgf", "write_tgf"]
 
 
-def _edge_block(a, name: str, n_joints: int | None) -> np.ndarray:
-    """(k, 2) int64 copy of ``a`` (None or empty gives (0, 2)); indices checked when ``n_joints`` is given."""
-    if a is None:
-        return np.zeros((0, 2), dtype=np.int64)
-    a = np.asarray(a)
-    if a.size == 0:
-        return np.zeros((0, 2), dtype=np.int64)
-    if a.ndim != 2 or a.shape[1] != 2:
-        raise RigError(f"{name} must have shape (k, 2), got {a.shape}")
-    if not np.issubdtype(a.dtype, np.integer):
-        if not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)) or np.any(a != np.round(a)):
-            raise RigError(f"{name} must hold integer joint indices, got dtype {a.dtype} with non-integer values")
-    a = a.astype(np.int64)
-    if n_joints is not None and (a.min() < 0 or a.max() >= n_joints):
-        raise RigError(f"{name} refer to joint {int(a.min() if a.min() < 0 else a.max())}, "
-                       f"but there are joints 0..{n_joints - 1}")
-    return a
+def _edge_block(a, name: str, n_joints: int) -> np.ndarray:
+    """(k, 2) int64 copy of ``a`` (None or empty gives (0, 2)), indices into ``n_joints`` joints. Raises RigError."""
+    return index_array(a, name, 2, n_joints, error=RigError, what="joint")
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,7 +73,7 @@ class TGF:
     cage_edges: np.ndarray = field(default=None)
 
     def __post_init__(self):
-        C = np.asarray(self.joints, dtype=np.float64)
+        C = float_array(self.joints, "joints", RigError)
         if C.ndim != 2 or C.shape[1] not in (2, 3):
             raise RigError(f"joints must have shape (c, 2) or (c, 3), got {C.shape}")
         object.__setattr__(self, "joints", C)
@@ -111,6 +104,13 @@ def read_tgf(path: str | os.PathLike) -> TGF:
         Missing file, no joints, a malformed number, joint lines not numbered
         1, 2, 3, ..., a mix of 2-D and 3-D joints, or an edge naming a joint
         that does not exist; the message gives ``file:line:``.
+    InputError
+        ``path`` is not a path.
+
+    Warns
+    -----
+    UserWarning
+        The file has no '#' line: it is read as joints only.
 
     Examples
     --------
@@ -121,10 +121,12 @@ def read_tgf(path: str | os.PathLike) -> TGF:
     >>> t.joints.shape, t.bones.tolist(), t.cage_edges.shape
     ((3, 3), [[0, 1]], (0, 2))
     """
-    path = os.fspath(path)
-    lines = _read_text(path).split("\n")
+    path = as_path(path)
+    lines = read_text(path).split("\n")
     # Sections end at lines whose first non-blank character is '#'.
     marks = [i for i, line in enumerate(lines) if line.lstrip().startswith("#")]
+    # Where a joint line is wrong in a file without '#', the likely cause is an edge line taken for one.
+    unmarked = "" if marks else " (the file has no '#' line ending the joints, so every line is read as one)"
     end_joints = marks[0] if marks else len(lines)
     end_edges = marks[1] if len(marks) > 1 else len(lines)
     joint_at = [i for i in range(end_joints) if lines[i].strip()]
@@ -140,25 +142,29 @@ def read_tgf(path: str | os.PathLike) -> TGF:
     if counts.min() < 3:
         k = int(np.argmax(counts < 3))
         raise FormatError(f"expected a joint line 'index x y z' (or 'index x y'), found "
-                          f"'{_shown(lines[joint_at[k]])}'", path, joint_lines[k])
+                          f"'{shown(lines[joint_at[k]])}'{unmarked}", path, joint_lines[k])
     dim = 3 if counts[0] >= 4 else 2
     mixed = np.flatnonzero((counts >= 4) != (dim == 3))
     if len(mixed):
         k = int(mixed[0])
         raise FormatError(f"joint line has {min(int(counts[k]) - 1, 3)} coordinates but the first joint has {dim}: "
-                          f"'{_shown(lines[joint_at[k]])}'", path, joint_lines[k])
+                          f"'{shown(lines[joint_at[k]])}'{unmarked}", path, joint_lines[k])
 
     def joint_error(k: int) -> str:
-        return f"expected a joint line 'index x y{' z' if dim == 3 else ''}', found '{_shown(lines[joint_at[k]])}'"
+        return f"expected a joint line 'index x y{' z' if dim == 3 else ''}', found '{shown(lines[joint_at[k]])}'"
 
-    index = _parse_block([row[:1] for row in rows], joint_lines, np.int64, path, joint_error)
-    C = _parse_block([row[1:dim + 1] for row in rows], joint_lines, np.float64, path, joint_error)
+    index = parse_tokens([row[:1] for row in rows], joint_lines, np.int64, path, joint_error)
+    C = parse_tokens([row[1:dim + 1] for row in rows], joint_lines, np.float64, path, joint_error)
     C = C.reshape(-1, dim)
     wrong = np.flatnonzero(index != np.arange(1, len(index) + 1))
     if len(wrong):
         k = int(wrong[0])
         raise FormatError(f"joint index {int(index[k])} out of order: expected {k + 1} "
-                          f"(joint lines are numbered 1, 2, 3, ...)", path, joint_lines[k])
+                          f"(joint lines are numbered 1, 2, 3, ...){unmarked}", path, joint_lines[k])
+    if not marks:
+        warnings.warn(f"{path}: no '#' line, so the file is read as {len(C)} joints and no edges; a .tgf file "
+                      "lists its joints, a line '#', its edges (bones, cage edges) and another '#'",
+                      UserWarning, stacklevel=2)
 
     # ------------------------------------------------------------ edges
     if not edge_at:
@@ -169,13 +175,13 @@ def read_tgf(path: str | os.PathLike) -> TGF:
     if counts.min() < 2:
         k = int(np.argmax(counts < 2))
         raise FormatError(f"expected an edge line 'i j [is_bone is_pseudo is_cage]', found "
-                          f"'{_shown(lines[edge_at[k]])}'", path, int(edge_lines[k]))
+                          f"'{shown(lines[edge_at[k]])}'", path, int(edge_lines[k]))
 
     def edge_error(k: int) -> str:
         return f"expected integers in the edge line 'i j [is_bone is_pseudo is_cage]', found " \
-               f"'{_shown(lines[edge_at[k]])}'"
+               f"'{shown(lines[edge_at[k]])}'"
 
-    E = _parse_block([row[:2] for row in rows], edge_lines, np.int64, path, edge_error).reshape(-1, 2)
+    E = parse_tokens([row[:2] for row in rows], edge_lines, np.int64, path, edge_error).reshape(-1, 2)
     bad = np.flatnonzero(np.any((E < 1) | (E > len(C)), axis=1))
     if len(bad):
         k = int(bad[0])
@@ -184,7 +190,7 @@ def read_tgf(path: str | os.PathLike) -> TGF:
                           path, int(edge_lines[k]))
     # Missing flags read as 0; columns past the fifth are ignored.
     padded = [(row[2:5] + ["0", "0", "0"])[:3] for row in rows]
-    flags = _parse_block(padded, edge_lines, np.int64, path, edge_error).reshape(-1, 3) != 0
+    flags = parse_tokens(padded, edge_lines, np.int64, path, edge_error).reshape(-1, 3) != 0
     is_bone = flags[:, 0] | ~flags.any(axis=1)
     is_pseudo = flags[:, 1] & ~is_bone
     is_cage = flags[:, 2] & ~is_bone
@@ -225,7 +231,7 @@ def write_tgf(path: str | os.PathLike, joints, bones=None, cage_edges=None, pseu
     >>> read_tgf(p).joints.tolist()
     [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
     """
-    C = np.asarray(joints, dtype=np.float64)
+    C = float_array(joints, "joints", RigError)
     if C.ndim != 2 or C.shape[1] not in (2, 3) or len(C) == 0:
         raise RigError(f"joints must have shape (c, 2) or (c, 3) with c >= 1, got {C.shape}")
     if C.shape[1] == 2:
@@ -234,11 +240,11 @@ def write_tgf(path: str | os.PathLike, joints, bones=None, cage_edges=None, pseu
     table = np.empty((len(C), 4), dtype=object)
     table[:, 0] = list(range(1, len(C) + 1))
     table[:, 1:] = C.tolist()
-    parts = [_format_rows("%s %s %s %s\n", table, len(C)), "#\n"]
+    parts = [format_rows("%s %s %s %s\n", table, len(C)), "#\n"]
     for name, edges, flags in (("bones", bones, "1 0 0"), ("pseudo_edges", pseudo_edges, "0 1 0"),
                                ("cage_edges", cage_edges, "0 0 1")):
         E = _edge_block(edges, name, len(C))
-        parts.append(_format_rows(f"%s %s {flags}\n", E + 1, len(E)))
+        parts.append(format_rows(f"%s %s {flags}\n", E + 1, len(E)))
     parts.append("#\n")
     text = "".join(parts)
-    _atomic_write(path, lambda tmp: _write_text(tmp, text))
+    atomic_write(path, lambda tmp: write_text(tmp, text))
