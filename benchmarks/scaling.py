@@ -21,7 +21,7 @@ dropped. Each solve runs in a fresh Python process on the saved mesh and boundar
 
   bbw         bounded_biharmonic_weights(V, T, b, bc)          one box-constrained QP per handle
   bbw-pou     bounded_biharmonic_weights(..., partition_of_unity=True)   one coupled QP
-  biharmonic  k_harmonic_weights(V, T, b, bc, k=2)             unconstrained, one factorization
+  biharmonic  k_harmonic_weights(V, T, b, bc, order=2)         unconstrained, one factorization
 
 "seconds" is the wall time of that call alone inside the child (energy assembly included, meshing
 and process start-up not); "peak MB" is the child's own peak resident set (ru_maxrss, MiB), which
@@ -39,6 +39,19 @@ The plot's memory panel shows the larger of the two, the biggest single process.
                                  [--timeout S] [--plot PATH]
 
 The defaults (12,000 vertices in 2-D, 8,000 in 3-D, 300 s) took 4-5 minutes on two cores.
+
+``--grid N`` runs one large case instead, stage by stage: a square grid of about N vertices (``ceil(sqrt
+N)`` a side, two triangles per cell) with 4 point handles at its quarter points, the per-handle bbw
+solve (:class:`~bbweights.solvers.box_qp.BoxQP`, as ``bbw weights`` runs it) in a fresh process. It
+prints, per stage (mesh, assembly, the solver's memory plan, the factorization of the whole matrix and
+the start, the columns' active-set steps), the seconds, the process's own peak resident set (VmHWM,
+reset at each stage) and the job's peak (the proportional set size of the process and its forked
+workers, summed, sampled every 0.2 s, so shared pages count once). ``--grid-workers`` sets the
+processes (default: the solver's choice, which memory may lower) and ``--max-steps K`` stops each column
+after K active-set steps (a grid of 2,000,000 vertices needs several hundred per column: its memory is
+that of the first steps, its time per step is measured):
+
+    python benchmarks/scaling.py --grid 2000000 --max-steps 3 [--grid-workers 1]
 """
 from __future__ import annotations
 
@@ -74,7 +87,7 @@ with np.load(inputs) as d:
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * unit
 t = time.perf_counter()
 if solve == "biharmonic":
-    r = k_harmonic_weights(V, T, b, bc, k=2)
+    r = k_harmonic_weights(V, T, b, bc, order=2)
 else:
     r = bounded_biharmonic_weights(V, T, b, bc, partition_of_unity=solve == "bbw-pou")
 seconds = time.perf_counter() - t
@@ -84,6 +97,131 @@ workers = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * unit
 with open(out, "w") as f:
     json.dump({"seconds": seconds, "peak_mb": peak, "base_mb": base, "worker_mb": workers}, f)
 """
+
+
+GRID_SCRIPT = r"""
+import json, os, re, sys, threading, time
+import numpy as np
+from bbweights.methods.problem import WeightProblem
+from bbweights.solvers.box_qp import BoxQP, BoxQPOptions
+
+side, workers, max_steps, out = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), sys.argv[4]
+workers = None if workers == "auto" else int(workers)
+MB = 1024.0
+
+def status(key, pid="self"):
+    with open(f"/proc/{pid}/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith(key + ":")) / MB
+
+def children():
+    pids = []
+    for task in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{task}/children") as f:
+                pids += f.read().split()
+        except OSError:
+            pass
+    return pids
+
+def pss(pid):
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as f:
+            return next(int(line.split()[1]) for line in f if line.startswith("Pss:")) / MB
+    except (OSError, StopIteration):
+        return 0.0
+
+peak = {"job": 0.0, "worker": 0.0}
+def sample():
+    while True:
+        kids = children()
+        peak["job"] = max(peak["job"], pss("self") + sum(pss(k) for k in kids))
+        for k in kids:
+            try:
+                peak["worker"] = max(peak["worker"], status("VmRSS", k))
+            except (OSError, StopIteration):
+                pass
+        time.sleep(0.2)
+threading.Thread(target=sample, daemon=True).start()
+
+stages, notes = [], []
+clock = {"t": time.perf_counter(), "name": None}
+def begin(name):
+    now = time.perf_counter()
+    if clock["name"] is not None:
+        stages.append({"stage": clock["name"], "seconds": now - clock["t"], "peak_mb": status("VmHWM"),
+                       "job_mb": max(peak["job"], pss("self")), "worker_mb": peak["worker"]})
+    with open("/proc/self/clear_refs", "w") as f:  # VmHWM from here on
+        f.write("5")
+    peak["job"], peak["worker"] = 0.0, 0.0
+    clock.update(t=now, name=name)
+
+begin("mesh")
+x = np.linspace(0.0, 1.0, side)
+V = np.column_stack([np.tile(x, side), np.repeat(x, side)])
+idx = np.arange(side * side).reshape(side, side)
+a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+T = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+del idx, a, b, c, d
+q = [side // 4, 3 * side // 4]
+handles = np.array([i * side + j for i in q for j in q])
+begin("assembly")
+P = WeightProblem.build(V, T, handles, np.eye(4))
+del V, T
+begin("memory plan")
+processes = {"n": 1}
+def progress(done, total, message):
+    starting = re.search(r"starting, in (\d+) process", message)
+    if "factoring the" in message and clock["name"] == "memory plan":
+        begin("factorization and start")
+    elif starting:
+        begin("columns")
+        processes["n"] = int(starting.group(1))
+    if "none yet" in message or starting:
+        notes.append(message.partition(": ")[2])
+    print(f"  [{time.perf_counter() - t0:8.1f} s] {done}/{total} {message}", file=sys.stderr, flush=True)
+t0 = time.perf_counter()
+options = BoxQPOptions(workers=workers, max_iter=max_steps, fallback=None)
+r = BoxQP(P.H, options, laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy, progress=progress)
+begin(None)
+column_seconds = stages[-1]["seconds"] if stages[-1]["stage"] == "columns" else float("nan")
+with open(out, "w") as f:
+    json.dump({"vertices": side * side, "unknowns": int(P.H.shape[0]), "stages": stages, "notes": notes,
+               "steps": [int(s) for s in r.iterations], "factorizations": int(r.factorizations),
+               "column_seconds": column_seconds, "processes": processes["n"], "converged": bool(r.success)}, f)
+"""
+
+
+def run_grid(vertices: int, workers: int | None, max_steps: int, timeout: float) -> None:
+    """The ``--grid`` case (see the module docstring): run it in a fresh process and print its stages."""
+    side = math.ceil(math.sqrt(vertices))
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "grid.json"
+        cmd = [sys.executable, "-c", GRID_SCRIPT, str(side), "auto" if workers is None else str(workers),
+               str(max_steps), str(out)]
+        try:
+            proc = subprocess.run(cmd, stderr=None, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            print(f"timed out (> {timeout:g} s)")
+            return
+        if proc.returncode != 0:
+            print(f"failed: exit status {proc.returncode}")
+            return
+        r = json.loads(out.read_text())
+    print(f"\n2-D grid {side} x {side}: {r['vertices']:,} vertices ({r['unknowns']:,} unknowns), 4 point handles, "
+          f"per-handle bbw, at most {max_steps} active-set steps per column")
+    for note in r["notes"]:
+        print(f"  solver: {note}")
+    head = f"{'stage':<24} {'seconds':>9} {'peak MB':>9} {'job MB':>9} {'worker MB':>9}"
+    print(head)
+    print("-" * len(head))
+    for st in r["stages"]:
+        worker = f"{st['worker_mb']:>9.0f}" if st["worker_mb"] > 0 else f"{'-':>9}"
+        print(f"{st['stage']:<24} {st['seconds']:>9.1f} {st['peak_mb']:>9.0f} {st['job_mb']:>9.0f} {worker}")
+    total = sum(r["steps"])
+    per_step = r["column_seconds"] * r["processes"] / max(total, 1)
+    print(f"\nactive-set steps per column {r['steps']} ({r['factorizations']} factorizations) in "
+          f"{r['processes']} process{'es' if r['processes'] > 1 else ''}: {per_step:.3g} s per step and process, "
+          f"{'converged' if r['converged'] else 'not converged (step cap)'}")
 
 
 def target_sizes(limit: int) -> list[int]:
@@ -279,7 +417,19 @@ def main() -> None:
     ap.add_argument("--timeout", type=float, default=300.0,
                     help="seconds per run; larger sizes of a solve are skipped after one exceeds it")
     ap.add_argument("--plot", default="scaling.png", help="PNG to write ('' for none)")
+    ap.add_argument("--grid", type=int, default=None, metavar="N",
+                    help="instead of the series: one 2-D grid of about N vertices with 4 point handles, stage by "
+                         "stage (time and peak memory)")
+    ap.add_argument("--grid-workers", type=int, default=None, metavar="W",
+                    help="--grid: worker processes (default: the solver's choice)")
+    ap.add_argument("--max-steps", type=int, default=300, metavar="K",
+                    help="--grid: active-set steps per column at most (default 300, the solver's)")
     args = ap.parse_args()
+    if args.grid is not None:
+        if args.grid < 100 or args.max_steps < 1:
+            ap.error("--grid takes at least 100 vertices, --max-steps at least 1")
+        run_grid(args.grid, args.grid_workers, args.max_steps, args.timeout)
+        return
     limits = dict(DEFAULT_MAX_VERTICES)
     if args.max_vertices:
         if len(args.max_vertices) > 2 or min(args.max_vertices) < 100:

@@ -13,7 +13,10 @@ also from the builtin that fits it, so callers can catch either::
     │   ├── ConvergenceError          carries the solver's result object
     │   └── InfeasibleError           constraints that cannot all hold
     ├── FormatError(OSError)          unreadable or malformed files (file, line)
-    └── MissingDependencyError(ImportError)   names the extra to install
+    ├── MissingDependencyError(ImportError)   names the extra to install
+    └── ResourceError(MemoryError)    a job that cannot fit in this machine's memory:
+                                      bytes needed, bytes available, the option
+                                      that lowers the need
 
 Messages name the argument, what was expected and what was found. The command
 line turns any ``BBWError`` into one line on stderr and exit status 2.
@@ -79,3 +82,20 @@ class FormatError(BBWError, OSError):
 
 class MissingDependencyError(BBWError, ImportError):
     """An optional package is needed for this feature and is not installed."""
+
+
+class ResourceError(BBWError, MemoryError):
+    """A job would take more memory than this machine has available; refused before it starts.
+
+    Parameters
+    ----------
+    message : str
+        What needs how much, how much there is, and the option that lowers the need.
+    needed, available : int or None
+        The bytes the job would take and the bytes available.
+    """
+
+    def __init__(self, message: str, needed: int | None = None, available: int | None = None):
+        super().__init__(message)
+        self.needed = needed
+        self.available = available

@@ -1,6 +1,8 @@
-"""The console script's lean scipy import: the same namespaces as scipy's own import, fewer modules loaded.
+"""The process-wide settings (bbweights.runtime): none at import, the console script's applied by it alone.
 
-Each check runs in a fresh interpreter, since this one imported scipy long ago.
+The lean scipy import gives the same namespaces as scipy's own import with
+fewer modules loaded, on the releases it was checked on. Each check runs in a
+fresh interpreter, since this one imported scipy long ago.
 """
 from __future__ import annotations
 
@@ -18,9 +20,10 @@ import json, sys
 import numpy as np
 names_before, dir_before = list(np.__all__), sorted(dir(np))
 if sys.argv[1] == "lean":
-    from bbweights.cli._startup import import_scipy_sparse
-    import_scipy_sparse()
+    from bbweights.runtime import import_scipy_sparse
+    lean = import_scipy_sparse()
 else:
+    lean = None
     import scipy.sparse
 loaded = sorted(m for m in sys.modules if m.startswith("numpy.") and m.count(".") == 1)
 import scipy.sparse as sparse
@@ -28,7 +31,7 @@ c = sys.modules["scipy._lib.array_api_compat.numpy"]
 def ident(v):
     return getattr(v, "__name__", None) if type(v).__name__ == "module" else type(v).__qualname__
 names = sorted(dir(c))
-print(json.dumps(dict(loaded=loaded, names=names, all=sorted(c.__all__),
+print(json.dumps(dict(lean=lean, loaded=loaded, names=names, all=sorted(c.__all__),
                       values={n: [ident(getattr(c, n)), getattr(c, n) is getattr(np, n, None)] for n in names},
                       numpy_all_kept=np.__all__ == names_before, numpy_dir_kept=sorted(dir(np)) == dir_before,
                       works=float(sparse.identity(3, format="csr").sum()))))
@@ -51,7 +54,20 @@ def lean():
     return _probe("lean")
 
 
+def _tested_here() -> bool:
+    import numpy
+    import scipy
+
+    from bbweights.runtime import lean_scipy_import_applies
+
+    return lean_scipy_import_applies(numpy.__version__, scipy.__version__)
+
+
 def test_the_lean_import_loads_fewer_numpy_submodules(plain, lean):
+    if not _tested_here():
+        assert lean["lean"] is False and lean["loaded"] == plain["loaded"]  # a plain import elsewhere
+        pytest.skip("the lean scipy import is not checked on these numpy and scipy releases")
+    assert lean["lean"] is True
     assert set(lean["loaded"]) < set(plain["loaded"])
     assert "numpy.f2py" in plain["loaded"] and "numpy.f2py" not in lean["loaded"]
     assert "numpy.testing" not in lean["loaded"]
@@ -70,9 +86,64 @@ def test_numpy_itself_is_left_as_it_was(lean):
 
 def test_a_process_that_holds_scipy_is_left_alone():
     import numpy as np
+    import scipy.sparse  # noqa: F401
 
-    from bbweights.cli._startup import import_scipy_sparse
+    from bbweights.runtime import import_scipy_sparse
 
     before = list(np.__all__)
-    import_scipy_sparse()  # scipy is imported in this process: nothing to do
+    assert import_scipy_sparse() is False  # scipy is imported in this process: nothing to do
     assert np.__all__ == before
+
+
+def test_the_lean_import_is_taken_only_on_the_releases_it_was_checked_on():
+    from bbweights.runtime import LEAN_SCIPY_IMPORT_TESTED, lean_scipy_import_applies
+
+    numpy_version, scipy_version = sorted(LEAN_SCIPY_IMPORT_TESTED)[0]
+    assert lean_scipy_import_applies(numpy_version + ".7", scipy_version + ".0rc1")
+    assert not lean_scipy_import_applies("1.26.4", scipy_version + ".0")
+    major, minor = scipy_version.split(".")
+    assert not lean_scipy_import_applies(numpy_version + ".0", f"{major}.{int(minor) + 1}.0")
+
+
+# What importing the package, its CLI and its solvers changes outside them: nothing.
+UNTOUCHED = r"""
+import gc, json, os, sys
+import numpy as np
+def state():
+    return dict(environ=dict(os.environ), numpy_all=list(np.__all__), numpy_dir=sorted(dir(np)),
+                frozen=gc.get_freeze_count(), gc=gc.isenabled(), thresholds=gc.get_threshold(),
+                cvxopt="cvxopt" in sys.modules, scipy_sparse="scipy.sparse" in sys.modules)
+before = state()
+import bbweights, bbweights.cli, bbweights.runtime, bbweights.pipeline
+import bbweights.solvers.factorization, bbweights.solvers.box_qp, bbweights.solvers.parallel
+after = state()
+after.pop("scipy_sparse"); before.pop("scipy_sparse")  # the solvers need scipy.sparse: an import, not a change
+print(json.dumps(dict(same=before == after, diff=[k for k in before if before[k] != after[k]])))
+"""
+
+
+def test_importing_the_package_changes_nothing_process_wide():
+    p = subprocess.run([sys.executable, "-c", UNTOUCHED], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert out["same"], out["diff"]
+
+
+# The console script applies its settings: at exit, the objects are frozen and (on the checked releases)
+# numpy's lazily loaded submodules were never loaded.
+CONSOLE = r"""
+import atexit, gc, json, sys
+atexit.register(lambda: print(json.dumps(dict(frozen=gc.get_freeze_count() > 0,
+                                              f2py="numpy.f2py" in sys.modules)), file=sys.stderr))
+sys.argv = ["bbw", "methods"]
+from bbweights.cli import run
+run()
+"""
+
+
+def test_the_console_script_applies_its_settings():
+    p = subprocess.run([sys.executable, "-c", CONSOLE], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stderr.strip().splitlines()[-1])
+    assert out["frozen"]
+    assert out["f2py"] is not _tested_here()

@@ -1,6 +1,8 @@
 """Our active-set box-QP solver against generic solvers, on small random and degenerate problems."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -345,3 +347,74 @@ def test_stalled_loose_solves_are_confirmed_exactly(monkeypatch):
     r = q.solve(P.F, offset=P.fixed_energy)
     assert loose and r.success and not r.fallbacks.any()
     assert_certified(P, r, o.gap_tol)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_progress_reports_the_steps_within_columns_here_and_from_forked_workers(monkeypatch, workers):
+    # A long column reports its active-set steps every STEP_REPORT_SECONDS, not only when it ends; from
+    # forked workers they come through shared memory, read here between results.
+    import time
+
+    import bbweights.solvers.box_qp as box
+
+    monkeypatch.setattr(box, "STEP_REPORT_SECONDS", 0.01)
+    real = box.BoxQP._solve_block
+
+    def slow(self, *args, **kwargs):  # forked with the class: slow in the workers too
+        time.sleep(0.03)
+        return real(self, *args, **kwargs)
+    monkeypatch.setattr(box.BoxQP, "_solve_block", slow)
+    H = grid_biharmonic(8, 8, 1e-2)
+    F = np.random.default_rng(3).normal(size=(64, 2)) * 3
+    messages = []
+    r = BoxQP(H, BoxQPOptions(workers=workers)).solve(F, progress=lambda d, t, msg: messages.append((d, t, msg)))
+    assert r.success and r.iterations.min() >= 3
+    assert messages[0] == (0, 2, "columns solved: none yet, factoring the 64-row matrix")
+    assert (0, 2, f"columns solved: starting, in {workers} process{'es' if workers > 1 else ''}") in messages
+    steps = [msg for _, _, msg in messages if " at active-set step " in msg]
+    assert steps and all(re.fullmatch(r"columns solved: column \d at active-set step \d+ \([\d,]+ free entries\)"
+                                      r"(, column \d at step \d+ \([\d,]+ free entries\))?", s) for s in steps), steps
+    solved = [(d, msg) for d, _, msg in messages if msg.endswith(" active-set steps")]
+    assert [d for d, _ in solved] == [1, 2] and messages[-1][0] == 2
+    assert sorted(msg for _, msg in solved) == [f"columns solved: column {j + 1} in {r.iterations[j]} active-set steps"
+                                                for j in (0, 1)]
+    assert all(0 <= d <= t == 2 for d, t, _ in messages)
+
+
+def test_a_cycling_column_is_reported_as_cycled_not_as_the_iteration_cap(monkeypatch):
+    # Every other solve lands below the box: the free set empties, then every multiplier frees its entry
+    # again, and the third step's sets are the first's. That is a cycle, after exact steps.
+    H = grid_biharmonic(4, 4, 1.0)
+    F = -np.ones((16, 1))
+
+    def below(self, idx, A, rhs, guess, rtol, by_cg=False, upper=False):
+        return -np.ones(len(idx)), 1, 0, False, False
+    monkeypatch.setattr(BoxQP, "_solve_block", below)
+    res = BoxQP(H, BoxQPOptions(workers=1, fallback=None)).solve(F, x0=np.zeros((16, 1)))
+    assert res.status is QPStatus.CYCLED and not res.success
+    assert res.iterations[0] == 3 and res.total_iterations == 3
+    assert "cycled" in res.message and not res.fallbacks[0]
+    assert res.duality_gap[0] > BoxQPOptions().gap_tol
+    capped = BoxQP(H, BoxQPOptions(workers=1, fallback=None, max_iter=2)).solve(F, x0=np.zeros((16, 1)))
+    assert capped.status is QPStatus.MAX_ITERATIONS and "iteration cap" in capped.message
+
+
+def test_per_column_counts_and_the_runs_totals():
+    H, F = random_problem(2, m=4)
+    res = BoxQP(H, BoxQPOptions(workers=1)).solve(F)
+    assert res.total_iterations == res.iterations.sum() and res.total_cg_iterations == res.cg_iterations.sum()
+    assert res.factorizations == 1 + res.iterations.sum()  # H's, then one free block per step
+    E = res.objective
+    assert res.total_duality_gap == pytest.approx(np.sum(res.duality_gap * np.abs(E)) / abs(E.sum()))
+    again = BoxQP(H, BoxQPOptions(workers=1))
+    again.solve(F)
+    warm = again.solve(F, x0=res.x)
+    assert warm.factorizations == warm.iterations.sum()  # H was factored by the first solve
+
+
+@pytest.mark.parametrize("bad, match", [(dict(max_iter=0), "max_iter"), (dict(fallback="mosek"), "fallback")])
+def test_box_options_out_of_range_are_refused(bad, match):
+    from bbweights.errors import InputError
+
+    with pytest.raises(InputError, match=match):
+        BoxQPOptions(**bad)

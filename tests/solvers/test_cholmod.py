@@ -1,15 +1,17 @@
 """CHOLMOD called directly: the same factorizations as through cvxopt, a safe fallback, and thread safety."""
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
 from bbweights.errors import SolverError
 from bbweights.solvers import cholmod as direct
-from bbweights.solvers.linalg import factorize
+from bbweights.solvers.factorization import factorize
 
-from .test_linalg import _factor_nnz, _is_ldl, biharmonic_block, wide_spd_block
+from .test_factorization import _factor_nnz, _is_ldl, biharmonic_block, wide_spd_block
 
 pytestmark = pytest.mark.skipif(not direct.available(), reason="CHOLMOD cannot be called directly with this cvxopt build")
 
@@ -31,19 +33,81 @@ def test_both_paths_to_cholmod_factor_alike(monkeypatch):
             assert _is_ldl(g) == ldl
 
 
-def test_an_unexpected_cholmod_layout_falls_back_to_cvxopt(monkeypatch):
+def test_an_unexpected_cholmod_layout_falls_back_to_cvxopt_with_a_warning(monkeypatch):
     # A cvxopt build with another CHOLMOD: its cholmod_common would not read back the documented defaults.
-    monkeypatch.setattr(direct, "_lib", None)
+    monkeypatch.setattr(direct, "_lib", direct._lib)  # restored as found at the end
+    monkeypatch.setattr(direct, "_usable", None)
     monkeypatch.setattr(direct, "_defaults_match", lambda c: False)
-    assert not direct.available()
+    with pytest.warns(RuntimeWarning, match="through cvxopt's wrappers.*defaults"):
+        assert not direct.available()
     A = biharmonic_block()
     f = factorize(A)
     assert not isinstance(f._cholmod, direct.Factor)
     b = np.ones(A.shape[0])
     np.testing.assert_allclose(A @ f.solve(b), b, atol=1e-8)
-    monkeypatch.setattr(direct, "_lib", None)
     monkeypatch.undo()
+    direct._usable = None
     assert direct.available()  # found again with the real check
+
+
+def test_the_declared_structures_read_the_known_factor():
+    direct.verify_layout()  # raises LayoutError, naming what differs, otherwise
+
+
+def _swapped(struct, a: str, b: str):
+    """``struct`` declared with the fields ``a`` and ``b`` (of one C type) in each other's place."""
+    names = [n for n, _ in struct._fields_]
+    i, j = names.index(a), names.index(b)
+    names[i], names[j] = names[j], names[i]
+    return type("Swapped", (ctypes.Structure,), {"_fields_": [(n, t) for n, (_, t) in zip(names, struct._fields_)]})
+
+
+@pytest.mark.parametrize("fields", [("minor", "nzmax"), ("xsize", "ssize"), ("is_ll", "xtype")])
+def test_a_misdeclared_factor_is_caught_by_the_layout_check(monkeypatch, fields):
+    monkeypatch.setattr(direct, "_FactorHead", _swapped(direct._FactorHead, *fields))
+    with pytest.raises(direct.LayoutError, match="do not read as declared"):
+        direct.verify_layout()
+
+
+def test_a_failed_layout_check_falls_back_to_cvxopt_with_a_warning(monkeypatch):
+    monkeypatch.setattr(direct, "_lib", direct._lib)  # restored as found at the end
+    monkeypatch.setattr(direct, "_usable", None)
+    monkeypatch.setattr(direct, "_FactorHead", _swapped(direct._FactorHead, "minor", "nzmax"))
+    with pytest.warns(RuntimeWarning, match="first failed column"):
+        assert not direct.available()
+    assert direct._lib is None
+    f = factorize(biharmonic_block())
+    assert not isinstance(f._cholmod, direct.Factor)
+    monkeypatch.undo()
+    direct._usable = None
+    assert direct.available()
+
+
+def test_a_threads_common_is_finished_when_the_thread_ends():
+    # Each thread that calls CHOLMOD gets its own cholmod_common; its workspace is freed when it ends.
+    import gc
+    import threading
+
+    A = wide_spd_block()
+    seen = []
+
+    def work():
+        f = direct.Factor(A, None, simplicial=False)
+        f.solve(np.ones(A.shape[0]))
+        del f
+        common = direct._state.common
+        seen.append((common.finalizer, common.buffer, common.head.memory_inuse))
+
+    thread = threading.Thread(target=work)
+    thread.start()
+    thread.join()
+    del thread
+    gc.collect()
+    finalizer, buffer, in_use = seen[0]
+    assert in_use > 0  # CHOLMOD's workspace, allocated in the thread's common
+    assert not finalizer.alive  # cholmod_l_finish ran ...
+    assert direct._Common.from_buffer(buffer).memory_inuse == 0  # ... and gave the workspace back
+    assert direct._state.common.finalizer.alive  # this thread's own common is untouched
 
 
 def test_direct_cholmod_factors_side_by_side_in_threads():

@@ -116,3 +116,53 @@ def test_bad_constraints_are_refused():
         LinearConstraints(lo=[0, 0], hi=[1, 1], A_eq=sp.csr_matrix(np.ones((1, 3))), b_eq=[1.0])
     with pytest.raises(InputError, match="one constraint set per column"):
         ConstrainedQP(sp.identity(2)).solve(np.zeros((2, 2)), [LinearConstraints(lo=[0, 0], hi=[1, 1])])
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_order_constrained_answers_carry_a_certified_gap(seed):
+    k = 10
+    H, f, _ = grid_laplacian_problem(k, seed)
+    n = k * k
+    idx = np.arange(n).reshape(k, k)
+    order = np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1)
+    c = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order)
+    ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c, offset=2.0)
+    ref = reference(H, f, c)
+    assert ours.success and np.isfinite(ours.duality_gap[0]) and ours.duality_gap[0] <= 1e-9
+    # The gap bounds the distance to any feasible point's objective from below, Clarabel's included.
+    assert ours.objective[0] - ours.duality_gap[0] * abs(ours.objective[0] + 2.0) <= ref.objective[0] + 1e-9
+    assert ours.total_iterations == ours.iterations[0] and ours.cg_iterations[0] == 0
+
+
+def test_constrained_options_of_another_solver_are_refused():
+    from bbweights.solvers.box_qp import BoxQPOptions
+
+    with pytest.raises(InputError, match="BoxQPOptions do not apply to ConstrainedQP; use ConstrainedQPOptions"):
+        ConstrainedQP(sp.identity(2, format="csr"), BoxQPOptions())
+    with pytest.raises(InputError, match="max_iter"):
+        ConstrainedQPOptions(max_iter=0)
+
+
+def test_a_column_that_runs_out_of_steps_without_a_fallback_says_so():
+    k = 10
+    H, f, _ = grid_laplacian_problem(k, 1)
+    n = k * k
+    idx = np.arange(n).reshape(k, k)
+    c = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1))
+    r = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, max_iter=1, workers=1)).solve(f[:, None], c)
+    assert r.status is QPStatus.MAX_ITERATIONS and "max_iterations" in r.message
+    assert r.duality_gap[0] > 0  # certified from the last step's multipliers, if large
+
+
+def test_a_column_that_cycles_in_the_careful_rule_too_is_reported_as_cycled():
+    # This problem's active sets cycle (even releasing one constraint per step): CYCLED, where the status
+    # used to say MAX_ITERATIONS after 12 of 300 steps; with the fallback, Clarabel's answer is polished.
+    k = 10
+    H, f, _ = grid_laplacian_problem(k, 2)
+    n = k * k
+    idx = np.arange(n).reshape(k, k)
+    c = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1))
+    r = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c)
+    assert r.status is QPStatus.CYCLED and "cycled" in r.message and r.iterations[0] < 300
+    helped = ConstrainedQP(H, ConstrainedQPOptions(workers=1)).solve(f[:, None], c)
+    assert helped.success and helped.fallbacks[0] and helped.duality_gap[0] <= 1e-9

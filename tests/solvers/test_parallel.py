@@ -38,11 +38,11 @@ def test_workers_factorize_and_use_clarabel_after_this_process_did():
     script = textwrap.dedent("""
         import numpy as np, scipy.sparse as sp, triangle
         from bbweights.fem import k_harmonic_energy
-        from bbweights.solvers.linalg import factorize
+        from bbweights.solvers.factorization import factorize
         from bbweights.solvers.parallel import map_columns
         from bbweights.solvers.reference import solve_qp
         t = triangle.triangulate({"vertices": [[0, 0], [1, 0], [1, 1], [0, 1]]}, "qa0.0005")
-        Q = sp.csr_matrix(k_harmonic_energy(t["vertices"], t["triangles"], k=2))
+        Q = sp.csr_matrix(k_harmonic_energy(t["vertices"], t["triangles"], order=2))
         H = Q[20:][:, 20:]
         factorize(H).solve(np.ones(H.shape[0]))                    # here first, before forking
         def task(j):
@@ -67,3 +67,25 @@ def test_no_workers_where_processes_cannot_be_forked(monkeypatch):
     monkeypatch.setattr(parallel, "can_fork", lambda: False)
     assert parallel.column_workers(4, 20, 10 * MIN_PARALLEL_WORK) == 1
     assert parallel.column_workers(None, 20, 10 * MIN_PARALLEL_WORK) == 1
+
+
+def test_executors_side_by_side_each_run_their_own_task():
+    # The task reaches a pool's workers through the fork, as an argument of its initializer, not through
+    # a global of this process: pools open at once, or started from two threads, keep to their own task.
+    from concurrent.futures import ThreadPoolExecutor
+
+    import bbweights.solvers.parallel as parallel
+    from bbweights.solvers.parallel import ColumnExecutor
+
+    with ColumnExecutor(lambda j: ("a", j), workers=2) as a, ColumnExecutor(lambda j: ("b", j), workers=2) as b:
+        assert dict(a.map(range(4))) == {j: ("a", j) for j in range(4)}
+        assert dict(b.map(range(4))) == {j: ("b", j) for j in range(4)}
+        assert dict(a.map([5])) == {5: ("a", 5)}  # the first pool's workers still run its task
+
+    def run(k):
+        return dict(map_columns(lambda j: (k, j), range(6), workers=2))
+
+    with ThreadPoolExecutor(2) as threads:
+        one, two = threads.map(run, (1, 2))
+    assert one == {j: (1, j) for j in range(6)} and two == {j: (2, j) for j in range(6)}
+    assert parallel._worker_task is None  # set in the workers only

@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 from bbweights.solvers.reference import solve_qp
-from bbweights.solvers.simplex_qp import solve_simplex_qp
+from bbweights.solvers.simplex_qp import SimplexQPOptions, solve_simplex_qp
 from tests.solvers.test_box_qp import grid_biharmonic
 
 
@@ -29,12 +29,12 @@ def test_coupled_solution_matches_clarabel(seed):
     X = res.x
     assert X.min() >= 0.0
     assert np.abs(X.sum(axis=1) - 1).max() <= 1e-12
-    assert res.duality_gap.max() <= 1e-7  # certified on the returned (feasible) point
+    assert res.total_duality_gap <= 1e-7  # certified on the returned (feasible) point
     Xr, obj = clarabel_coupled(H, F)
     assert res.objective.sum() == pytest.approx(obj, rel=1e-6)
     assert res.objective.sum() <= obj + 1e-7 * abs(obj)  # certified within gap_tol
     # At the active sets' fixed point the solutions themselves agree, not only the energies.
-    tight = solve_simplex_qp(H, F, gap_tol=1e-10)
+    tight = solve_simplex_qp(H, F, options=SimplexQPOptions(gap_tol=1e-10))
     assert tight.success and np.abs(tight.x - Xr).max() < 1e-4
 
 
@@ -43,7 +43,7 @@ def test_warm_start_and_single_column():
     F = np.random.default_rng(0).normal(size=(25, 3))
     cold = solve_simplex_qp(H, F)
     warm = solve_simplex_qp(H, F, x0=cold.x)
-    assert warm.success and warm.iterations[0] <= cold.iterations[0]
+    assert warm.success and warm.total_iterations <= cold.total_iterations
     # Each is certified within gap_tol (1e-7) of the optimum, so they agree to about that.
     np.testing.assert_allclose(warm.objective.sum(), cold.objective.sum(), rtol=2e-7)
     one = solve_simplex_qp(H, F[:, :1])
@@ -59,11 +59,11 @@ def test_loose_inner_solves_reach_the_same_certified_optimum(seed):
     F = rng.normal(size=(120, 5)) * 2
     _, obj = clarabel_coupled(H, F)
     loose = solve_simplex_qp(H, F)
-    tight = solve_simplex_qp(H, F, cg_rtol_loose=1e-13)
+    tight = solve_simplex_qp(H, F, options=SimplexQPOptions(cg_rtol_loose=1e-13))
     for r in (loose, tight):
-        assert r.success and r.duality_gap.max() <= 1e-7
+        assert r.success and r.total_duality_gap <= 1e-7
         assert r.objective.sum() <= obj + 1e-7 * abs(obj)
-    assert loose.cg_iterations[0] < tight.cg_iterations[0]
+    assert loose.total_cg_iterations < tight.total_cg_iterations
 
 
 @pytest.mark.parametrize("seed", [0, 26])
@@ -114,12 +114,12 @@ def test_columns_split_over_two_processes_give_the_same_optimum(monkeypatch):
     monkeypatch.setattr(simplex, "_column_groups", lambda sizes, w: groups.append(real(sizes, w)) or groups[-1])
     H = grid_biharmonic(12, 10, 1e-2)
     F = np.random.default_rng(4).normal(size=(120, 5)) * 2
-    one = solve_simplex_qp(H, F, workers=1)
+    one = solve_simplex_qp(H, F, options=SimplexQPOptions(workers=1))
     calls = len(groups)
-    two = solve_simplex_qp(H, F, workers=2)
+    two = solve_simplex_qp(H, F, options=SimplexQPOptions(workers=2))
     assert {len(g) for g in groups[:calls]} == {1}
     assert {len(g) for g in groups[calls:]} == {2}  # the second run did split the columns, at every step
-    assert len(groups) - calls == two.iterations[0] + 1  # dealt out at the start and at each factorization
+    assert len(groups) - calls == two.total_iterations + 1  # dealt out at the start and at each factorization
     _, obj = clarabel_coupled(H, F)
     for r in (one, two):
         assert r.success and r.objective.sum() <= obj + 1e-7 * abs(obj)
@@ -141,11 +141,12 @@ def test_a_failing_worker_raises_in_the_caller(monkeypatch):
     H = grid_biharmonic(8, 6, 1e-2)
     F = np.random.default_rng(5).normal(size=(48, 4)) * 2
     with pytest.raises(SolverError, match="in the worker"):
-        solve_simplex_qp(H, F, workers=2)
+        solve_simplex_qp(H, F, options=SimplexQPOptions(workers=2))
 
 
 def test_a_group_left_without_columns_when_they_are_dealt_out_again_adds_nothing():
-    from bbweights.solvers.linalg import PrincipalBlocks, factorize
+    from bbweights.solvers.factorization import factorize
+    from bbweights.solvers.principal_blocks import PrincipalBlocks
     from bbweights.solvers.simplex_qp import _SplitBlocks
 
     H = sp.csr_matrix(grid_biharmonic(8, 7, 1e-2))
@@ -163,7 +164,7 @@ def test_a_group_left_without_columns_when_they_are_dealt_out_again_adds_nothing
 
 
 def test_the_preconditioner_inverts_the_schur_complement_when_nothing_is_fixed():
-    from bbweights.solvers.linalg import PrincipalBlocks
+    from bbweights.solvers.principal_blocks import PrincipalBlocks
     from bbweights.solvers.simplex_qp import _SplitBlocks
 
     H = sp.csr_matrix(grid_biharmonic(8, 7, 1e-2))
@@ -183,12 +184,12 @@ def test_weighing_the_preconditioner_by_the_iterate_saves_conjugate_gradient_ite
     H = grid_biharmonic(20, 18, 1e-2)
     F = np.random.default_rng(6).normal(size=(360, 6)) * 2
     _, obj = clarabel_coupled(H, F)
-    weighted = solve_simplex_qp(H, F, workers=1)
+    weighted = solve_simplex_qp(H, F, options=SimplexQPOptions(workers=1))
     monkeypatch.setattr(simplex, "PRECONDITIONER_FLOOR", 1.0)  # every weight 1: the row counts' scaling
-    equal = solve_simplex_qp(H, F, workers=1)
+    equal = solve_simplex_qp(H, F, options=SimplexQPOptions(workers=1))
     for r in (weighted, equal):
         assert r.success and r.objective.sum() <= obj + 1e-7 * abs(obj)
-    assert weighted.cg_iterations[0] < 0.7 * equal.cg_iterations[0]
+    assert weighted.total_cg_iterations < 0.7 * equal.total_cg_iterations
 
 
 def test_the_gap_bound_spares_solves_and_the_answer_is_still_certified(monkeypatch):
@@ -205,12 +206,12 @@ def test_the_gap_bound_spares_solves_and_the_answer_is_still_certified(monkeypat
     runs = {}
     for bound in (True, False):
         solves.clear()
-        runs[bound] = (solve_simplex_qp(H, F, workers=1, gap_bound=bound), len(solves))
+        runs[bound] = (solve_simplex_qp(H, F, options=SimplexQPOptions(workers=1, gap_bound=bound)), len(solves))
     (with_bound, n_with), (plain, n_plain) = runs[True], runs[False]
-    assert n_plain == plain.iterations[0] and n_with < 0.7 * n_plain
-    assert abs(int(with_bound.iterations[0]) - int(plain.iterations[0])) <= 1
+    assert n_plain == plain.total_iterations and n_with < 0.7 * n_plain
+    assert abs(with_bound.total_iterations - plain.total_iterations) <= 1
     for r in (with_bound, plain):
-        assert r.success and r.duality_gap.max() <= 1e-7
+        assert r.success and r.total_duality_gap <= 1e-7
         assert r.objective.sum() <= obj + 1e-7 * abs(obj)
 
 
@@ -218,7 +219,8 @@ def test_the_parent_and_its_workers_run_one_blas_thread_while_the_workers_live(m
     import bbweights.solvers.simplex_qp as simplex
     from threadpoolctl import threadpool_info
 
-    from bbweights.solvers.linalg import PrincipalBlocks, factorize
+    from bbweights.solvers.factorization import factorize
+    from bbweights.solvers.principal_blocks import PrincipalBlocks
 
     def threads(self=None):
         return sorted({lib["num_threads"] for lib in threadpool_info() if lib["internal_api"] == "openblas"})
@@ -234,7 +236,8 @@ def test_the_parent_and_its_workers_run_one_blas_thread_while_the_workers_live(m
 def test_a_step_of_the_multipliers_reaches_the_workers_primal_with_the_next_request():
     # advance() makes no round trip of its own: the forked group gets it with the next call. Followed
     # through start, schur, advance and primal, two processes give one process's primal iterate.
-    from bbweights.solvers.linalg import PrincipalBlocks, factorize
+    from bbweights.solvers.factorization import factorize
+    from bbweights.solvers.principal_blocks import PrincipalBlocks
     from bbweights.solvers.simplex_qp import _SplitBlocks
 
     H = sp.csr_matrix(grid_biharmonic(8, 7, 1e-2))
@@ -278,3 +281,55 @@ def test_the_gap_terms_bound_the_distance_to_clarabels_optimum_from_any_point(se
     assert primal >= obj - 1e-9 * abs(obj)
     assert primal - gap <= obj + 1e-9 * abs(obj)
     np.testing.assert_allclose(G, H @ X + F + lam[:, None])
+
+
+def test_per_column_counts_are_the_columns_and_the_totals_the_runs(monkeypatch):
+    # The columns step together: the run's steps and CG iterations are counted once (not in every
+    # column); a column's count stops where its zero set stopped changing.
+    import bbweights.solvers.simplex_qp as simplex
+
+    real = simplex.conjugate_gradients
+    per_step = []
+
+    def spy(*args, **kw):
+        out = real(*args, **kw)
+        per_step.append(out[1])
+        return out
+    monkeypatch.setattr(simplex, "conjugate_gradients", spy)
+    H = grid_biharmonic(20, 18, 1e-2)
+    F = np.random.default_rng(6).normal(size=(360, 6)) * 2
+    r = solve_simplex_qp(H, F, options=SimplexQPOptions(workers=1))
+    assert r.success and r.total_iterations == len(per_step)
+    assert r.total_cg_iterations == sum(per_step)
+    assert r.iterations.max() <= r.total_iterations and r.iterations.min() < r.total_iterations  # not repeated
+    np.testing.assert_array_equal(r.cg_iterations, np.cumsum([0] + per_step)[r.iterations])
+    # The columns' gap shares add up to the certified gap of the total energy.
+    E = r.objective
+    assert np.sum(r.duality_gap * np.abs(E)) == pytest.approx(r.total_duality_gap * abs(E.sum()), rel=1e-6)
+    assert r.factorizations >= r.total_iterations + 1
+
+
+def test_the_options_are_one_class_and_used():
+    from bbweights.errors import InputError
+    from bbweights.solvers.box_qp import BoxQPOptions
+    from bbweights.solvers.result import QPStatus
+
+    H = grid_biharmonic(8, 6, 1e-2)
+    F = np.random.default_rng(1).normal(size=(48, 3)) * 2
+    with pytest.raises(InputError, match="BoxQPOptions do not apply to the coupled partition-of-unity solve; "
+                                         "use SimplexQPOptions"):
+        solve_simplex_qp(H, F, options=BoxQPOptions())
+    with pytest.raises(TypeError):
+        solve_simplex_qp(H, F, gap_tol=1e-9)  # the old keywords are gone, not ignored
+    with pytest.raises(InputError, match="max_iter"):
+        SimplexQPOptions(max_iter=0)
+    capped = solve_simplex_qp(H, F, options=SimplexQPOptions(max_iter=1))
+    assert capped.status is QPStatus.MAX_ITERATIONS and capped.total_iterations == 1
+    assert "iteration cap" in capped.message
+    with pytest.raises(InputError, match="offset"):
+        solve_simplex_qp(H, F, offset=np.zeros(2))
+    # Per-column offsets: the stopping test is relative to the total energy, as with their sum.
+    off = np.array([1.0, 2.0, 3.0])
+    a = solve_simplex_qp(H, F, offset=off)
+    b = solve_simplex_qp(H, F, offset=np.full(3, 2.0))
+    assert a.total_iterations == b.total_iterations and a.total_duality_gap == pytest.approx(b.total_duality_gap)

@@ -1,13 +1,12 @@
 """The ``bbw`` command line: one module per subcommand, heavy imports inside the handlers."""
 from __future__ import annotations
 
-import gc
 import sys
 
 import click
 
-from .. import __version__
-from ._startup import import_scipy_sparse
+from .. import __version__, runtime
+from ._common import OneLineUsageGroup
 from .compare import compare
 from .demo import demo
 from .export import export
@@ -19,7 +18,7 @@ from .view import view
 from .weights import weights
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(name="bbw", cls=OneLineUsageGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="bbw")
 def main() -> None:
     """Deformation weights for points, bones and cages, in 2-D and 3-D.
@@ -48,20 +47,18 @@ main.add_command(rig)
 
 
 def run() -> None:
-    """The ``bbw`` console script: :func:`main`, and a quick exit.
+    """The ``bbw`` console script: :func:`main`, with the console script's process settings.
 
-    Python's last garbage collection at exit walks every object numpy, scipy
-    and the solvers made, only to free memory that the process's end frees
-    anyway: 60 to 80 ms of the hand's 2.1 s run, 20 ms with the objects frozen
-    (``gc.freeze``) first. The interpreter still closes files, flushes the
-    streams and runs the exit handlers as usual.
-
-    Every subcommand but the help needs scipy.sparse, which is imported here
-    first, without numpy's unused submodules (:mod:`._startup`: 90 ms less).
+    Both are :mod:`bbweights.runtime`'s, applied here and nowhere else:
+    every subcommand but the help needs scipy.sparse, which is imported
+    first without numpy's unused submodules
+    (:func:`~bbweights.runtime.import_scipy_sparse`), and the objects are
+    frozen before the interpreter exits, which spares its last garbage
+    collection (:func:`~bbweights.runtime.freeze_before_exit`).
     """
     if len(sys.argv) > 1 and not {"-h", "--help", "--version"} & set(sys.argv[1:]):
-        import_scipy_sparse()
+        runtime.import_scipy_sparse()
     try:
         main()
     finally:
-        gc.freeze()
+        runtime.freeze_before_exit()

@@ -7,141 +7,41 @@ Solves, for each column ``f_j`` of ``F (n, m)`` with one shared matrix ``H``::
 
 ``H`` is sparse symmetric positive definite (a k-harmonic energy restricted to
 the unknown vertices). Each iteration fixes the entries guessed to sit on a
-bound, solves the reduced linear system on the free entries exactly (sparse
-Cholesky), and moves entries between the sets where the solution leaves the
-box or a multiplier has the wrong sign. The set tests are scale-free: an
-entry leaves the box when it is more than ``tol_x`` outside, a multiplier is
-wrong when the gradient divided by ``H``'s diagonal (a change of ``x``) is
-more than ``tol_x`` of the wrong sign. The method stops as soon as a
-certified bound on the energy's distance to the optimum (a duality gap built
-from the iterate's gradient, :meth:`BoxQP.duality_gap`) is below ``gap_tol``
-times the energy, or at a fixed point of the sets; the answer is then clipped
-to the box and its scale-free KKT residual
-(:func:`~bbweights.solvers.result.box_kkt_residual`) reported beside the gap.
+bound, solves the reduced linear system on the free entries (sparse
+Cholesky; large 3-D blocks by conjugate gradients preconditioned with a
+Laplacian splitting, see :class:`BoxQP`), and moves entries between the sets
+where the solution leaves the box or a multiplier has the wrong sign. The set
+tests are scale-free: an entry leaves the box when it is more than ``tol_x``
+outside, a multiplier is wrong when the gradient divided by ``H``'s diagonal
+(a change of ``x``) is more than ``tol_x`` of the wrong sign; an entry within
+``tol_x`` of a bound goes onto it.
+
+Stopping rule (:mod:`~bbweights.solvers.active_set`, shared with the coupled
+solver): a column stops as soon as a certified bound on its energy's distance
+to the optimum (a duality gap built from the iterate's gradient,
+:meth:`BoxQP.duality_gap`) is at most ``gap_tol`` times the energy; at a
+fixed point of the sets after an exact step, where its scale-free KKT
+residual (:func:`~bbweights.solvers.result.box_kkt_residual`) must then be
+at most ``kkt_tol``; or where the sets repeat after exact steps (a cycle) or
+at ``max_iter``. Blocks solved by conjugate gradients far from the optimum
+are solved only to a tolerance tied to the column's last gap
+(``pcg_rtol_gap``, between ``pcg_rtol`` and ``pcg_rtol_loose``): a fixed
+point or a repeat reached through such a loose step is confirmed by exact
+steps, so the certificate never depends on how exactly a block was solved.
+
+Invariants: the returned ``x`` is clipped to the box (bounds hold exactly);
+the reported gap certifies that clipped ``x`` (it is never a lower bound);
+the steps do not depend on ``gap_bound``, which only spares the gap's solves.
 
 Active-set methods can cycle on matrices that are not M-matrices (the
-biharmonic energy is not). A repeated active set or the iteration cap sends
-that column to the reference interior-point backend (Clarabel), whose
-solution seeds a second active-set pass; the result records which columns
-needed it.
+biharmonic energy is not). A cycle or the iteration cap sends that column to
+the reference interior-point backend (Clarabel), whose answer, snapped onto
+the bounds it approaches (``FALLBACK_SNAP``), seeds a second active-set
+pass; the result records which columns needed it.
 
-Why each column still takes 8 to 24 steps (measured on the hand, 20 bones):
-the support of a weight grows by about two rings of vertices per step,
-because a vertex held at 0 is freed only when its multiplier, which sees
-two rings of the biharmonic stencil, turns negative. A better start does
-not help: started from the exact final support, grown or shrunk by a
-single ring, the method needs as many steps as from the unconstrained
-solution (254 and 383 in all, against 28 from the exact support), since
-the first solve on a slightly wrong free set dips below zero far inside
-the true support and the removal overshoots. Bertsekas' projected Newton
-method with a line search needed as many. Coarse-to-fine starts would
-therefore not pay either. Also measured on the hand (gap 1e-6, 213 steps
-from the unconstrained start): a start that is right on every entry of the
-optimum above 1e-2 still needs 177 steps (above 1e-4: 52); freeing the
-neighbours of freed entries as well adds steps (237); larger set-test
-tolerances make columns cycle; ADMM over one shared factorization, as a
-cheap source of that start, still had 253 to 9,689 entries on the wrong
-side of 1e-4 after 400 iterations (5 to 6 s). CHOLMOD rank updates cost
-0.4 to 0.6 ms per changed entry on the hand and the bunny, more than
-refactoring the free block where, as on the bunny, 300 to 1,800 entries
-change per step. What does pay is making each step cheaper (the set test
-and the reused ordering in :meth:`BoxQP._active_set_column`).
-
-More that did not pay, measured on the hand's columns 4, 1 and 0 (47 steps,
-2.9 s on one core) unless said otherwise:
-
-- The contact is strong. Freeing one more ring of vertices around the exact
-  support lowers the energy by 1.3 % and sends the first solve down to
-  -0.57; 40 to 50 % of the entries freed at a step are fixed again at the
-  next. Removing only entries next to the active set changes nothing (all
-  of them are). Fixing only entries below -3e-5 .. -3e-4 (below a multiple
-  of the gap: no change) takes, over all columns, 197 to 448 steps on the
-  hand against 221, and longer even at 197 (larger free blocks), and 292 to
-  299 on woody-points-2d against 172.
-- Thresholding the unconstrained start at +-1e-4 .. 1e-2 of its maximum: 64
-  to 72 steps on five columns, against 64.
-- Inexact steps: conjugate gradients on the new free block, preconditioned by
-  the previous step's factor, gain a digit per 10 iterations (1.6 ms each,
-  against about 50 ms for a new factorization). Stopping them at 1e-4 or
-  1e-6 and refactoring only when they need over 25 iterations takes 72 to 78
-  steps and is no faster (2.9 to 3.9 s).
-- A nested-dissection order (METIS) instead of CHOLMOD's AMD: 4 bunny
-  columns in 10.6 s against 10.7 to 11.1 s.
-
-What pays on large 3-D meshes: conjugate gradients on the free block
-``H_FF = (L M^-1 L)_FF``, preconditioned by ``L_FF M_F^-1 L_FF`` (two solves
-with a factor of the Laplacian block, which fills about a third as much),
-converge in 23 to 33 iterations to 1e-11 at every size measured. Solved that
-tightly they paid only from 8,000 rows (on the 30-bone limb at 20,000
-vertices a block of 11,672 rows took 0.21 s against 0.76 s; on three hand
-columns 3.36 s against 3.10 s factored). But a step far from the optimum only
-needs the next guess of the active sets, so each block is solved to a
-tolerance tied to the column's last duality gap (``pcg_rtol_gap``, between
-``pcg_rtol_loose`` and ``pcg_rtol``), and a fixed point or a repeat of the
-sets reached through such a loose solve is confirmed by solves to
-``pcg_rtol`` before the column stops or falls back. On the limb at 52,458
-vertices (two workers) that took 80 s instead of 119 s: 2,926 CG iterations
-instead of 8,754, for 430 steps instead of 428. Which blocks pay is told by
-the operations their factorization would take (``pcg_min_flops``), not by
-their size. Blocks take that route when the caller passes the splitting
-(``laplacian``), as ``bbw`` does.
-
-Measured on bbbunny's slowest columns (5, 4 and 9: 37, 31 and 28 steps),
-what a start needs and what did not give one: started with the optimum's
-entries above 1e-5 free, column 5 takes 2 steps (above 1e-4: 8, above
-1e-3: 16); with its support grown by one ring 27, shrunk by one ring 25
-(that also drops entries up to 0.98 in the ears). From the unconstrained
-start the true relative distance to the optimum falls by about 0.8 per
-step (1e-4 after 5 steps, 1e-6 after 24): the front of the support is
-slow, not the certificate. None of these moved it faster:
-
-- Freeing fixed entries where the full solve ``x - H^-1 delta`` from the
-  wrong-signed multipliers is positive (above 1e-3 to 1e-1): the columns
-  cycle or take 40 to 300 steps.
-- Freeing only multipliers below a tolerance tied to the gap (down to
-  ``tol_x`` once the sets repeat): 194 to 227 steps on the three columns
-  against 96, the tail of the support is grown late.
-- Extrapolating the front (also freeing entries whose multiplier turns
-  negative once the newly freed ones take a Jacobi value): 218 to 361.
-- A penalty on the bounds (1e2 to 1e4 times ``H``'s diagonal) solved by
-  semismooth Newton on the whole mesh: its sets are as local, 41 to 50
-  full-size factorizations per column (the active-set method then needs
-  one step from them).
-- A coarser TetGen mesh as a start ('pY' instead of 'pq2Y': 4,300 of 5,725
-  vertices, the surface's): 802 steps there, and 398 to 402 on the fine
-  mesh from its harmonic extension, against 354.
-- Starting with the entries free where the harmonic weight (one Laplacian
-  solve) exceeds 1e-2 .. 1e-4, or those and the unconstrained start's
-  positive ones: bbbunny 327 to 352 steps against 354, but the hand 232 to
-  243 against 219 and woody-points 175 to 181 against 171.
-- Fixing a free entry that went negative only if its gradient at the
-  clipped iterate also says so (``g + H (clip(x) - x)``): bbbunny 329 steps
-  against 354 but slower (larger blocks: 2.10 against 1.97 s), the hand 216
-  against 219; with the
-  same test for the fixed entries' multipliers too, bbbunny's columns cycle
-  (3,300 steps with the fallback).
-
-Where the churn is (bbbunny's column 5, against its final weights): at
-each of its first 20 steps 560 to 1,380 entries change sides, about as many
-fixed as freed, while the free set grows from 1,671 to 3,856. Those fixed are not
-only at the support's edge: at step 10, 56 % of them weigh 1e-4 to 1e-2 at
-the optimum and 42 % lie three or more rings inside the support, driven
-negative by a solve whose free set is wrong elsewhere (the biharmonic
-solution oscillates).
-
-Where the certified gap is loose: late in a column it is about ten times the
-true distance to the optimum (the hand's widest column: 1.1e-5 against
-8.4e-7 at step 17 of 22), and the slack is all in the dual, the wrong-signed
-multipliers absorbed through ``H^-1``; a tighter certificate would save about
-4 of those 22 steps. Stopping at ``gap_tol = 9e-7`` instead of ``5e-7`` saves
-only 1 to 4 % of the steps on the 3-D cases.
-
-On bbbunny's column 5 it is a hundred times the true distance (8.0e-5
-against 7.6e-7 at step 25 of 37), which falls below ``gap_tol`` at step 27,
-ten steps before the certificate does. Projected dual ascent from the
-certificate's multipliers (exact line searches, one solve with ``H`` each)
-does not close it: 40 such steps took the certificate at step 29 from
-1.6e-5 to 5.0e-6, the true distance being 2.5e-7.
+Why a column takes tens of steps (a weight's support grows by about two
+rings per step), the experiments that did not cut them and the measurements
+behind the options are in ``docs/solver-design.md``.
 """
 from __future__ import annotations
 
@@ -153,17 +53,32 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError, SolverError
-from .linalg import (SIMPLICIAL_MAX_ROW_NNZ, PrincipalBlocks, conjugate_gradients, factorize, nested_dissection,
-                     symmetric_from_upper)
-from .parallel import column_workers, map_columns
-from .result import GapProbe, QPResult, QPStatus, box_kkt_residual, quadratic_objective
+from .cg import conjugate_gradients
+from .factorization import SIMPLICIAL_MAX_ROW_NNZ, factorize, predicted_factor
+from .ordering import nested_dissection
+from .principal_blocks import PrincipalBlocks
+from .symmetric import symmetric_from_upper
+from .parallel import ColumnSteps, column_workers, map_columns
+from .active_set import ActiveSetStop, Stop
+from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective, total_gap
 
-Progress = Callable[[int, int, str], None]
+from ..progress import Progress
 
 # Entries of a fallback (interior-point) answer this close to a bound, relative to the box width, start
 # on it. On a 50,000-vertex 2-D column, Clarabel's answer then needs 1 active-set step; snapped at 1e-8,
 # 19; unsnapped (an empty active set), more than 100.
 FALLBACK_SNAP = 1e-6
+
+# Seconds between progress reports of the active-set steps within a column (solved here; forked workers'
+# steps are reported as often by map_columns' tick).
+STEP_REPORT_SECONDS = 1.0
+
+# The memory plan is told in the progress from this many bytes on.
+MEMORY_NOTE_BYTES = 1e9
+
+# A factorization's memory is not predicted below this many rows (a symbolic analysis to tell
+# kilobytes apart), unless even a dense factor would not fit.
+MEMORY_CHECK_MIN_ROWS = 20_000
 
 # CHOLMOD counts 4 to 12 times, mostly 6 to 10 times, the operations for a biharmonic free block H_FF as
 # for its Laplacian block L_FF (blocks of 1,700 to 7,000 rows of the hand, bbbunny, the bunny and the
@@ -177,10 +92,9 @@ class BoxQPOptions:
     Attributes
     ----------
     max_iter : int
-        Active-set iterations per column before the fallback takes over. The
-        count grows with the resolution (the support grows by about two rings
-        per step): up to 37 on the shared cases, about 125 for the widest
-        columns of a 50,000-vertex 2-D mesh.
+        Active-set iterations per column before the fallback takes over (at
+        least 1). The count grows with the resolution: the support grows by
+        about two rings per step.
     tol_x : float
         Tolerance of the set tests, in units of ``x`` (see module docstring).
     gap_tol : float
@@ -188,14 +102,14 @@ class BoxQPOptions:
         :meth:`BoxQP.duality_gap`) is at most this times its energy
         ``|objective + offset|``: the energy is then within that relative
         distance of the optimum. The default is half of the 1e-6 by which
-        bbw energies may exceed a converged reference (libigl's); tightening
-        it to 1e-7 costs a fifth more iterations on the hand.
+        bbw energies may exceed a converged reference (libigl's).
     kkt_tol : float
         A column whose active sets stop changing also counts as solved when its
         scale-free KKT residual is at most this.
     fallback : str or None
-        Reference backend for columns that cycle ("clarabel", "osqp") or None
-        to report them as not converged.
+        Reference backend for columns that cycle or reach ``max_iter``
+        ("clarabel", "osqp"), or None to report them as not converged
+        (status CYCLED or MAX_ITERATIONS).
     linear_solver : str
         Factorization backend ("cholmod" or "superlu").
     workers : int or None
@@ -207,53 +121,31 @@ class BoxQPOptions:
         blocks with at least this many rows may be solved by conjugate
         gradients instead of a factorization (see :class:`BoxQP` and
         ``pcg_min_flops``).
-        Earlier measurements by rows alone: on the 30-bone limb at 20,000
-        vertices 0.21 s against 0.76 s for a block of 11,672 rows, 0.23
-        against 0.36 s for 9,575 rows; at 52,458 vertices (OpenBLAS on
-        AVX-512 kernels, from a cold start) 0.11 to 0.17 s against 0.14 to
-        0.21 s at 6,030 to 8,863 rows, 0.31 to 0.79 s against 0.37 to 0.90 s
-        at 11,567 to 26,339.
     pcg_min_flops : float
         Of those blocks, the ones whose factorization CHOLMOD counts at least
         this many operations (its analysis, where CHOLMOD is called directly;
         elsewhere there is no count and every block is factored) go to
         conjugate gradients. The factorization's time follows this count,
         which differs tenfold between blocks of the same size with their
-        shape, while CG's does not. Measured per block (one worker; factored
-        against CG): the hand at 1.0e8 operations 11.3 against 14.8 ms, at
-        1.5e8 16.9 against 17.5 ms and 16.8 against 15.8 ms; bbbunny (all
-        below 9e7) 7 to 12 against 11 to 25 ms; the bunny at 1.9e8 15.4
-        against 11.2 ms, at 4e8 to 9e8 24 to 48 against 17 to 34 ms; the
-        10-bone limb at 11,258 vertices from 1.7e8 operations (2,900 rows)
-        11.3 against 8.3 ms. With it, against the row threshold of 4,000
-        that it replaced (two workers, two runs each): bbbunny 1.70 and 1.72
-        s against 1.90 and 1.91 s, the bunny 3.37 and 3.41 against 3.44 and
-        3.66 s, the limb 1.32 and 1.35 against 1.34 and 1.37 s, the hand
-        1.34 and 1.39 against 1.37 and 1.40 s.
+        shape, while CG's does not.
     pcg_rtol : float
         Relative residual at which those conjugate gradients stop near the
-        optimum (a factor with one refinement step reaches about 1e-12 on
-        these blocks).
+        optimum, and in every step once a column's steps are exact.
     pcg_rtol_loose : float
         The loosest relative residual they stop at, far from the optimum:
         each block is solved to ``pcg_rtol_gap`` times the column's last
         relative duality gap, clipped to ``[pcg_rtol, pcg_rtol_loose]``, and
         to a tenth of the warm start's residual at least (a loose tolerance
         that the last step's answer already meets would stall the column).
-        Set it to ``pcg_rtol`` to solve every block tightly. On the 30-bone
-        limb at 52,458 vertices (two workers): 1e-11 (tight) 119 s, 1e-3
-        with ``pcg_rtol_gap`` 1e-2 91 s, 1e-2 with 0.1 80 s, 0.1 or 1e-2 with
-        1.0 89 to 91 s (the steps 426 to 430 in every case).
+        Set it to ``pcg_rtol`` to solve every block tightly.
     pcg_rtol_gap : float
         See ``pcg_rtol_loose``.
     pcg_max_iter : int
-        Conjugate-gradient iterations before the block is factored after all
-        (they take 23 to 33 on the shared cases and the limb).
+        Conjugate-gradient iterations before the block is factored after all.
     gap_bound : bool
         Spare the duality gap's solve with ``H`` at steps where a lower bound
         of the gap (from the previous solve) already exceeds ``gap_tol``; the
-        steps are the same either way. It solves 59 times instead of 219 on
-        the hand, 32 instead of 241 on the bunny.
+        steps are the same either way.
     """
 
     max_iter: int = 300
@@ -270,6 +162,12 @@ class BoxQPOptions:
     pcg_rtol_gap: float = 0.1
     pcg_max_iter: int = 200
     gap_bound: bool = True
+
+    def __post_init__(self):
+        if int(self.max_iter) < 1:
+            raise InputError(f"BoxQPOptions.max_iter must be at least 1, got {self.max_iter!r}")
+        if self.fallback is not None and self.fallback not in ("clarabel", "osqp"):
+            raise InputError(f"BoxQPOptions.fallback must be 'clarabel', 'osqp' or None, got {self.fallback!r}")
 
 
 def _as_columns(a, shape) -> np.ndarray:
@@ -296,7 +194,7 @@ class BoxQP:
         difference being a term of the block's boundary ring, and two
         solves with ``L_FF``, whose factor holds about a third of the
         entries of ``H_FF``'s, precondition conjugate gradients on large 3-D
-        blocks (``pcg_min_flops``): 23 to 33 iterations reach 1e-11.
+        blocks (``pcg_min_flops``).
 
     Examples
     --------
@@ -317,7 +215,7 @@ class BoxQP:
             raise ValueError("H must have a positive diagonal (it must be positive definite)")
         self._factor = None
         self._blocks = None  # PrincipalBlocks in the full factor's order
-        self._absH = abs(self.H)
+        self._absH = None  # abs(H), for the KKT residual's scale (made at the end of a solve, not held through it)
         self._laplacian = None
         if laplacian is not None:
             L, m = sp.csr_matrix(laplacian[0]), np.asarray(laplacian[1], dtype=float)
@@ -328,11 +226,15 @@ class BoxQP:
                 raise InputError("laplacian masses must be positive")
             self._laplacian = (L, m)
         self._laplacian_blocks = None  # PrincipalBlocks of L in its nested-dissection order
+        self._on_step = None  # callable(step, free entries) while a column is solved (solve's progress)
+        self._prediction = False  # predicted_factor of H, made on first use (False: not yet)
 
     def _full_factor(self):
         """The factorization of ``H`` (made once), and with it the free blocks' order (``_blocks``)."""
         if self._factor is None:
-            self._factor = factorize(self.H, backend=self.options.linear_solver)
+            # The order of the memory plan's analysis, where it made one (METIS's: 6 s at a million 2-D rows).
+            order = self._prediction.order if self._prediction else None
+            self._factor = factorize(self.H, backend=self.options.linear_solver, order=order)
             # Free blocks are factored in this order, not ordered anew.
             self._blocks = PrincipalBlocks(self.H, self._factor.rank())
         return self._factor
@@ -341,8 +243,7 @@ class BoxQP:
         """(n, m) minimizers of ``1/2 x'Hx + f'x`` without bounds, one factorization for all columns.
 
         Solved without refinement: as the start of :meth:`solve` they only seed
-        the active sets (at 95,146 unknowns and 30 columns that halves the 9.5
-        s of the solves, and the start moves by 1.3e-12).
+        the active sets.
         """
         return self._full_factor().solve(-np.asarray(F, dtype=float), refine=0)
 
@@ -396,8 +297,7 @@ class BoxQP:
         """``H_FF x = rhs`` on the free block ``H[idx][:, idx]``: (x, factorizations, CG iterations, loose, by CG).
 
         ``A`` is ``H_FF``, or with ``upper`` its upper triangle, all that
-        CHOLMOD reads: half the entries to take and read, and bbbunny's 354
-        factorizations take 1.8 s instead of 2.4 s in all. The conjugate
+        CHOLMOD reads (half the entries to take and read). The conjugate
         gradients multiply by the whole block, which is taken for blocks
         that are expected to go to them (``by_cg``).
 
@@ -434,10 +334,8 @@ class BoxQP:
     def _laplacian_order(self) -> PrincipalBlocks:
         """``L``'s blocks in one nested-dissection order of the whole ``L`` (made once).
 
-        Taken in it, ``L_FF`` needs no ordering of its own: on the 30-bone limb
-        at 52,458 vertices, blocks of 7,740 to 25,563 rows factor 1.2 to 3
-        times faster than in their own AMD or METIS order, and solve as fast.
-        (The biharmonic matrix's order would fill them by 60 % more.)
+        Taken in it, ``L_FF`` needs no ordering of its own (faster to factor
+        than in its own order; the biharmonic matrix's order would fill it more).
         """
         if self._laplacian_blocks is None:
             L = self._laplacian[0]
@@ -480,26 +378,25 @@ class BoxQP:
         return (x if ok else None), k
 
     def _active_set_column(self, f, lo, hi, x0, offset):
-        """PDAS on one column: (x unclipped, iterations, converged, relative gap, factorizations, CG iterations)."""
+        """PDAS on one column: (x unclipped, iterations, Stop, relative gap, factorizations, CG iterations).
+
+        The stopping rule is :class:`~.active_set.ActiveSetStop`'s; a step is
+        loose where a block went to conjugate gradients looser than ``pcg_rtol``.
+        """
         H, d, o = self.H, self.diagonal, self.options
         self._full_factor()  # sets the order of the free blocks
         width = hi - lo
         tol = o.tol_x * max(1.0, float(np.max(width[np.isfinite(width)], initial=0.0)))
         at_lo, at_hi = x0 <= lo, x0 >= hi
-        seen, loose_seen = set(), set()
-        x, gap = x0, np.inf
+        stop = ActiveSetStop(o.max_iter, o.gap_tol, o.gap_bound, o.pcg_rtol, o.pcg_rtol_loose, o.pcg_rtol_gap)
+        x = x0
         x_prev, nfac, cg = np.clip(x0, lo, hi), 0, 0  # x_prev: the conjugate gradients' warm start
-        probe = None  # the last gap's solve, for lower bounds of the gaps that follow (GapProbe)
-
-        def certified(partial, delta, scale):
-            nonlocal probe
-            probe = GapProbe(delta, self._solve_full(delta))
-            return max(partial + 0.5 * probe.energy, 0.0) / scale
-        tight = False  # every solve to pcg_rtol from now on: the sets met a fixed point or a repeat
         by_cg = False  # the route of the last large block (_solve_block)
         for it in range(1, o.max_iter + 1):
             loose_step = False
             free = ~(at_lo | at_hi)
+            if self._on_step is not None:
+                self._on_step(it, int(np.count_nonzero(free)))
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
             if free.any():
                 # The whole block for the conjugate gradients, its upper triangle for a factorization.
@@ -510,7 +407,7 @@ class BoxQP:
                 nz = np.flatnonzero(x)
                 rhs = -f[idx] if nz.size == 0 else -(f[idx] + (H[nz].T @ x[nz])[idx])
                 # Far from the optimum a step needs only the next guess of the sets, not an exact solve.
-                rtol = o.pcg_rtol if tight else float(np.clip(o.pcg_rtol_gap * gap, o.pcg_rtol, o.pcg_rtol_loose))
+                rtol = stop.inner_rtol()
                 x[idx], k_fac, k_cg, loose_step, by_cg = self._solve_block(idx, A, rhs, x_prev[idx], rtol, by_cg,
                                                                            upper)
                 nfac += k_fac
@@ -518,18 +415,11 @@ class BoxQP:
             x_prev = x
             # Stop once the certified gap is small relative to the energy: the last iterations of an
             # active-set method only move entries whose values and multipliers are both near zero.
-            # The gap's solve with H is spared while a lower bound of the gap, from the last solve's
-            # answer (Cauchy-Schwarz), already exceeds the tolerance: on the 30-bone limb at 52,458
-            # vertices each solve takes 80 ms, and the bound rules out most steps' stop.
             grad = H @ x + f
             _, primal, partial, delta = self._gap_terms(f, lo, hi, x, grad)
             scale = max(abs(primal + offset), np.finfo(float).tiny)
-            lower = partial if probe is None else partial + 0.5 * probe.bound(delta)
-            exact = not o.gap_bound or lower <= o.gap_tol * scale
-            with np.errstate(over="ignore"):
-                gap = certified(partial, delta, scale) if exact else lower / scale
-            if gap <= o.gap_tol:
-                return x, it, True, gap, nfac, cg
+            if stop.gap_met(it, partial, delta, scale, self._solve_full):
+                break
             g = grad / d
             # An entry within tol of a bound goes onto it. Biharmonic weights decay to values of 1e-10
             # and below over much of the shape; left free, such entries sat in every factorization
@@ -539,40 +429,41 @@ class BoxQP:
             new_hi = (free & (x > hi - tol)) | (at_hi & (g < tol))
             done = np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi)
             key = (np.packbits(new_lo).tobytes(), np.packbits(new_hi).tobytes())
-            if loose_step and (done or key in seen or key in loose_seen) and it < o.max_iter:
-                tight = True  # a fixed point or a repeat seen through a loose solve: confirm it exactly
-            elif done or key in seen or it == o.max_iter:
-                if not exact:  # report a certified gap, not the bound
-                    gap = certified(partial, delta, scale)
-                return x, it, done, gap, nfac, cg
-            (loose_seen if loose_step else seen).add(key)
+            if stop.sets_met(it, key, done, loose_step):
+                break
             at_lo, at_hi = new_lo, new_hi
-        return x, o.max_iter, False, gap, nfac, cg
+        return x, it, stop.reason, stop.gap, nfac, cg
 
     def _column(self, f, lo, hi, x0, offset):
-        """One column with its fallback: (x, iterations, factorizations, converged, gap, fell_back, CG iterations)."""
-        x, it, conv, gap, nfac, cg = self._active_set_column(f, lo, hi, x0, offset)
+        """One column with its fallback: (x, iterations, factorizations, Stop, gap, fell_back, CG iterations)."""
+        x, it, reason, gap, nfac, cg = self._active_set_column(f, lo, hi, x0, offset)
         iters, fell = it, False
-        if not conv and self.options.fallback:
+        if not reason.converged and self.options.fallback:
+            from ..resources import require_memory
             from .reference import solve_qp
 
+            require_memory(self._fallback_memory(), f"the {self.options.fallback} fallback for a column that did "
+                           f"not converge in {self.options.max_iter} active-set steps ({self.n:,} unknowns)",
+                           "allow more steps (max_iter) or solve a coarser mesh")
             ref = solve_qp(self.H, f, lo=lo, hi=hi, backend=self.options.fallback)
             # An interior-point answer only approaches its active bounds (to 1e-8 .. 1e-6); started
             # from it as it is, the active set would start empty. Snapped, one step usually certifies it.
             width = hi - lo
             snap = FALLBACK_SNAP * np.where(np.isfinite(width), width, 1.0)
             x0 = np.where(ref.x[:, 0] <= lo + snap, lo, np.where(ref.x[:, 0] >= hi - snap, hi, ref.x[:, 0]))
-            x, it, conv, gap, nfac2, cg2 = self._active_set_column(f, lo, hi, x0, offset)
-            iters += it + int(ref.iterations[0])
-            nfac += nfac2 + int(ref.iterations[0])
+            x, it, reason, gap, nfac2, cg2 = self._active_set_column(f, lo, hi, x0, offset)
+            iters += it + ref.total_iterations
+            nfac += nfac2 + ref.factorizations
             cg += cg2
             fell = True
-        return x, iters, nfac, conv, gap, fell, cg
+        return x, iters, nfac, reason, gap, fell, cg
 
-    def _columns(self, F, LO, HI, X0, offsets):
-        """Yield ``(j, column result)`` for every column, in worker processes when that pays."""
-        m = F.shape[1]
-        workers = column_workers(self.options.workers, m, self.H.nnz * m)
+    def _columns(self, F, LO, HI, X0, offsets, workers, steps, report):
+        """Yield ``(j, column result)`` for every column, in ``workers`` processes.
+
+        Each step of a column is recorded in ``steps`` (:class:`~.parallel.ColumnSteps`); ``report()``
+        tells the caller's progress about them, every ``STEP_REPORT_SECONDS``.
+        """
         # The duality gap's factor, computed once for all workers. The Laplacian's order is left to the
         # workers that need it: each makes its own, side by side, and none where no block takes CG.
         if workers > 1:
@@ -581,8 +472,98 @@ class BoxQP:
         # start, sum |x0| (Spearman's rank correlation 0.47 to 0.90 over the shared cases), better than its
         # support's size (-0.27 on the bunny, -0.10 on bbbunny, where the cheapest columns started first).
         order = np.argsort(-np.abs(X0).sum(axis=0), kind="stable")
-        yield from map_columns(lambda j: self._column(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j]),
-                               order, workers)
+        last = [time.perf_counter()]
+
+        def on_step(j, it, free):
+            steps.record(j, it, free)
+            if workers <= 1 and time.perf_counter() - last[0] >= STEP_REPORT_SECONDS:
+                last[0] = time.perf_counter()
+                report()
+
+        def task(j):
+            self._on_step = lambda it, free: on_step(j, it, free)
+            try:
+                return self._column(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j])
+            finally:
+                self._on_step = None
+        yield from map_columns(task, order, workers, tick=report, every=STEP_REPORT_SECONDS)
+
+    # ---------------------------------------------------------------- memory
+    def memory_needed(self, m: int, workers: int) -> int | None:
+        """Estimated peak bytes that solving ``m`` columns in ``workers`` processes adds to this process's.
+
+        The factorization of ``H`` (unless made already) from a symbolic
+        analysis of it (:func:`~bbweights.solvers.factorization.predicted_factor`),
+        the free blocks' order (a copy of ``H`` and of its upper triangle),
+        a few ``(n, m)`` arrays, and for each process that factors free blocks
+        (every worker; this one where ``workers`` is 1) a block's factor,
+        bounded by that of the whole ``H`` in the same order (a principal
+        block fills no more), with the block taken out of ``H``. The workers
+        are forked and share this process's pages; they are counted with
+        what they add. None where the factor's size cannot be predicted
+        (not CHOLMOD called directly).
+        """
+        from ..resources import factor_memory, sparse_bytes
+
+        predicted = self._predicted_factor()
+        if predicted is None:
+            return None
+        entries, mode = predicted.entries, predicted.mode
+        h = sparse_bytes(self.H)
+        need = 0 if self._factor is not None else factor_memory(entries, mode)
+        need += 0 if self._blocks is not None else int(1.6 * h)
+        need += 5 * self.n * m * 8
+        per_process = factor_memory(entries, "supernodal") + h
+        if self._laplacian is not None and self._cg_candidate(self.n):
+            per_process += 2 * sparse_bytes(self._laplacian[0])  # each process's nested-dissection copy of L
+        return int(need + max(workers, 1) * per_process)
+
+    def _predicted_factor(self):
+        """``predicted_factor`` of ``H`` (its analysis made once)."""
+        if self._prediction is False:
+            self._prediction = predicted_factor(self.H, backend=self.options.linear_solver)
+        return self._prediction
+
+    def _fallback_memory(self) -> int:
+        """Estimated bytes of the interior-point fallback on one column (its KKT system's LDL' factor)."""
+        from ..resources import factor_memory, sparse_bytes
+
+        predicted = self._predicted_factor()
+        # Without a prediction, the KKT matrix [H, I; I, -D] itself with room for fill.
+        entries = predicted.entries if predicted is not None else 10 * self.H.nnz
+        # The KKT matrix holds H and the bounds' rows: its factor fills at least as much as H's.
+        return 2 * factor_memory(entries, "simplicial") + 4 * sparse_bytes(self.H)
+
+    def _plan_workers(self, m: int) -> tuple[int, str]:
+        """The processes to solve ``m`` columns with: the options' (or every core), fewer where memory is short.
+
+        Returns them and a note for the progress ("" where there is nothing to say). Raises
+        ResourceError where even one process's estimate does not fit.
+        """
+        from ..resources import MEMORY_HEADROOM, available_memory, format_bytes, require_memory
+
+        workers = column_workers(self.options.workers, m, self.H.nnz * m)
+        available = available_memory()
+        dense = 20 * self.n ** 2 * max(workers, 1)  # no factor can be larger than dense ones
+        if available is None or (self.n < MEMORY_CHECK_MIN_ROWS and dense <= MEMORY_HEADROOM * available):
+            return workers, ""
+        need = self.memory_needed(m, workers)
+        if need is None:
+            return workers, ""
+        wanted = workers
+        while workers > 1 and need > MEMORY_HEADROOM * available:
+            workers -= 1
+            need = self.memory_needed(m, workers)
+        require_memory(need, f"the box-constrained solve of {m} column{'s' if m > 1 else ''} on {self.n:,} "
+                             f"unknowns", "solve on a coarser mesh (fewer vertices)")
+        processes = f"{workers} process{'es' if workers > 1 else ''}"
+        if workers < wanted:
+            return workers, (f"{processes} instead of {wanted}: {wanted} would need about "
+                             f"{format_bytes(self.memory_needed(m, wanted))} of memory, {format_bytes(available)} "
+                             "is available")
+        if need >= MEMORY_NOTE_BYTES:
+            return workers, f"about {format_bytes(need)} of memory for {processes}, {format_bytes(available)} available"
+        return workers, ""
 
     # ---------------------------------------------------------------- public
     def solve(self, F: np.ndarray, lo=0.0, hi=1.0, x0: np.ndarray | None = None,
@@ -602,14 +583,34 @@ class BoxQP:
             Constant added to each column's objective (the energy of the fixed
             values); the stopping test's gap is relative to ``objective + offset``.
         progress : callable(done, total, message) or None
-            Called after each column.
+            Called with ``done`` columns of ``total`` solved
+            (:mod:`bbweights.progress`): as each column is solved, within
+            columns about every ``STEP_REPORT_SECONDS`` with their
+            active-set steps, and with ``done = 0`` before the factorization
+            of ``H`` (with the memory it plans on, and where memory allows
+            fewer processes than asked for) and as the columns start.
 
         Returns
         -------
         QPResult
             ``x`` clipped to the bounds; ``status`` SOLVED only if every column
             passed the optimality test (duality gap, or a fixed point of the
-            active sets with a small KKT residual).
+            active sets with a small KKT residual), else the worst column's:
+            CYCLED or MAX_ITERATIONS where its active sets cycled or ran to
+            ``max_iter`` (and no fallback was asked for), NUMERICAL_ERROR where
+            they reached a fixed point short of the KKT test. Per column:
+            ``iterations`` its active-set steps (and its fallback's),
+            ``cg_iterations``; ``factorizations`` counts the run's, that of
+            ``H`` included where this solve made it.
+
+        Raises
+        ------
+        ResourceError
+            Before any factorization, where the solve's estimated memory
+            (:meth:`memory_needed`, with one process) exceeds what is
+            available; and before the fallback of a column, where it would.
+        InfeasibleError
+            Some lower bound exceeds its upper bound.
         """
         t0 = time.perf_counter()
         F2 = np.asarray(F, dtype=float).reshape(self.n, -1)
@@ -619,6 +620,14 @@ class BoxQP:
             from ..errors import InfeasibleError
 
             raise InfeasibleError("bounds: some lower bound exceeds its upper bound")
+        say = progress or (lambda done, total, message: None)
+        workers, note = self._plan_workers(m)
+        # One message: a reporter may show one a second and drop the rest.
+        if self._factor is None and (x0 is None or workers > 1):
+            say(0, m, f"columns solved: none yet, factoring the {self.n:,}-row matrix" + (f" ({note})" if note else ""))
+        elif note:
+            say(0, m, f"columns solved: none yet ({note})")
+        nfac = int(self._factor is None)  # H's, for the start and the gaps
         X0 = self.unconstrained(F2) if x0 is None else np.asarray(x0, dtype=float).reshape(self.n, m)
         offsets = np.broadcast_to(np.asarray(offset, dtype=float), (m,))
         gaps = np.full(m, np.inf)
@@ -626,30 +635,44 @@ class BoxQP:
         iters = np.zeros(m, dtype=np.int64)
         fallbacks = np.zeros(m, dtype=bool)
         cg_iters = np.zeros(m, dtype=np.int64)
-        nfac = 1 if x0 is None else 0
         ok = np.zeros(m, dtype=bool)
+        reasons = [Stop.MAX_ITERATIONS] * m
         done = 0
-        for j, (x, it, nf, conv, gap, fell, cg) in self._columns(F2, LO, HI, X0, offsets):
+        steps = ColumnSteps(m, shared=workers > 1)
+        say(0, m, f"columns solved: starting, in {workers} process{'es' if workers > 1 else ''}")
+
+        def report():
+            message = steps.message()
+            if message:
+                say(done, m, f"columns solved: {message}")
+        for j, (x, it, nf, reason, gap, fell, cg) in self._columns(F2, LO, HI, X0, offsets, workers, steps, report):
             X[:, j] = x
-            iters[j], gaps[j], ok[j], fallbacks[j], cg_iters[j] = it, gap, conv, fell, cg
+            iters[j], gaps[j], ok[j], fallbacks[j], cg_iters[j] = it, gap, reason.converged, fell, cg
+            reasons[j] = reason
+            steps.finished[j] = True
             nfac += nf
             done += 1
-            if progress is not None:
-                progress(done, m, f"column {j + 1}/{m}: {it} iterations")
+            say(done, m, f"columns solved: column {j + 1} in {it} active-set steps")
         violation = float(max(np.max(LO - X, initial=0.0), np.max(X - HI, initial=0.0)))
         X = np.clip(X, LO, HI) + 0.0  # + 0.0 turns -0.0 into 0.0
+        if self._absH is None:
+            self._absH = abs(self.H)
         kkt = box_kkt_residual(self.H, F2, X, LO, HI, absH=self._absH)
         ok &= (kkt <= self.options.kkt_tol) | (gaps <= self.options.gap_tol)
-        status = QPStatus.SOLVED if ok.all() else QPStatus.MAX_ITERATIONS
+        status = QPStatus.worst(QPStatus.SOLVED if ok[j] else reasons[j].status for j in range(m))
         bad = np.flatnonzero(~ok)
+        why = "; ".join(f"{reason.value}: columns {[j for j in bad if reasons[j] is reason]}"
+                        for reason in Stop if any(reasons[j] is reason for j in bad))
         message = ("all columns met the optimality test" if ok.all() else
                    f"columns {bad.tolist()} did not converge (relative duality gap {gaps[bad].max():.3g}, "
-                   f"tolerance {self.options.gap_tol:.3g}; KKT residual {kkt[bad].max():.3g})")
+                   f"tolerance {self.options.gap_tol:.3g}; KKT residual {kkt[bad].max():.3g}; {why})")
+        objective = quadratic_objective(self.H, F2, X)
         return QPResult(x=X, status=status, message=message, solver="pdas", iterations=iters,
-                        factorizations=nfac, objective=quadratic_objective(self.H, F2, X),
+                        factorizations=nfac, objective=objective,
                         max_violation=violation, kkt_residual=kkt, seconds=time.perf_counter() - t0,
-                        fallbacks=fallbacks, duality_gap=gaps,
-                        cg_iterations=cg_iters if self._laplacian is not None else None)
+                        fallbacks=fallbacks, duality_gap=gaps, cg_iterations=cg_iters,
+                        total_iterations=int(iters.sum()), total_cg_iterations=int(cg_iters.sum()),
+                        total_duality_gap=total_gap(gaps, objective + offsets))
 
 
 def solve_box_qp(H: sp.spmatrix, F: np.ndarray, lo=0.0, hi=1.0, x0: np.ndarray | None = None,

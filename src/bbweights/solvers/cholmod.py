@@ -2,33 +2,41 @@
 
 cvxopt's ``cholmod`` module costs more than CHOLMOD's own work on the
 active-set solvers' small free blocks: its sparse matrices are built from
-triplets, which it sorts, and every call holds the GIL. Measured on a hand
-free block (3,255 rows, 139,239 entries): 2.0 ms to split out the triangle
-and 5.6 ms to build cvxopt's matrix, against 3.6 ms for CHOLMOD's analysis
-and 13 ms for its factorization. Here CHOLMOD reads the block's CSR arrays
+triplets, which it sorts, and every call holds the GIL (the conversion
+takes about half as long as CHOLMOD's own work on a free block: see
+docs/solver-design.md). Here CHOLMOD reads the block's CSR arrays
 as they are: a symmetric matrix's CSR arrays are its CSC arrays, and with
 ``stype = -1`` CHOLMOD reads the entries on and below the diagonal of the
 CSC, those on and right of it in the CSR rows (the upper triangle), and
 ignores the rest. The lower CSC triangle is the one its supernodal
-factorization works on without a transpose: bbbunny's 354 free blocks
-factor in 1.21 to 1.23 s from it, against 1.27 to 1.34 s from the upper.
+factorization works on without a transpose.
 
 The structures are declared from CHOLMOD 3's ``cholmod_core.h`` (the
 wheel's library is CHOLMOD 3.0.6). Only the head of ``cholmod_common`` is
-declared (the rest is reserved as opaque bytes), and :func:`available`
-checks it against the defaults that ``cholmod_l_start`` writes, and the
-library's version, before anything is used; where they differ (another
-cvxopt build) the caller keeps to cvxopt's own interface.
+declared (the rest is reserved as opaque bytes). Before anything is used,
+:func:`available` checks the library's version, the head of
+``cholmod_common`` against the defaults that ``cholmod_l_start`` writes, and
+every structure at once against a known small factor
+(:func:`verify_layout`); where the version differs (another cvxopt build)
+the caller keeps to cvxopt's own interface, and where the structures do
+not read as declared it does too, with a warning that says what differed.
+
+Each thread that calls CHOLMOD gets its own ``cholmod_common`` (CHOLMOD's
+calls are not re-entrant on one), finished, its workspace freed, when the
+thread ends.
 """
 from __future__ import annotations
 
 import ctypes
 import threading
+import warnings
+import weakref
 from ctypes import POINTER, c_double, c_int, c_int64, c_size_t, c_void_p
 
 import numpy as np
 
 from ..errors import SolverError
+from .libraries import cvxopt_cholmod, loaded_library
 
 # cholmod_core.h
 _NATURAL, _GIVEN, _AMD = 0, 1, 2
@@ -91,7 +99,9 @@ class _FactorHead(ctypes.Structure):
 # cholmod_common is about 2.6 kB in CHOLMOD 3; the opaque rest gets ample room.
 _COMMON_BYTES = 16384
 
-_lib = None  # the bound library, False where it cannot be used
+_lib = None  # the bound library, from when it is checked on; None where it cannot be used
+_usable = None  # whether it can: None until the first call of available()
+_binding = threading.Lock()  # held while the library is bound and checked, once
 _state = threading.local()  # one cholmod_common per thread: CHOLMOD's calls are not re-entrant on one
 
 
@@ -100,6 +110,7 @@ def _bind(path: str):
     P = POINTER
     for name, res, args in (
             ("cholmod_l_start", c_int, [c_void_p]),
+            ("cholmod_l_finish", c_int, [c_void_p]),
             ("cholmod_l_analyze_p", c_void_p, [P(_Sparse), c_void_p, c_void_p, c_size_t, c_void_p]),
             ("cholmod_l_factorize", c_int, [P(_Sparse), c_void_p, c_void_p]),
             ("cholmod_l_solve", P(_Dense), [c_int, c_void_p, P(_Dense), c_void_p]),
@@ -113,10 +124,8 @@ def _bind(path: str):
 
 def _library_path() -> str | None:
     """The CHOLMOD library that cvxopt's ``cholmod`` module loaded, or None."""
-    from .linalg import _cvxopt, loaded_library
-
     try:
-        _cvxopt()  # loads it (and its BLAS, told the CPU's kernels)
+        cvxopt_cholmod()  # loads it (and its BLAS, told the CPU's kernels)
     except SolverError:
         return None
     return loaded_library("libcholmod")
@@ -126,6 +135,10 @@ def _new_common(lib) -> ctypes.Array:
     buf = ctypes.create_string_buffer(_COMMON_BYTES)
     lib.cholmod_l_start(buf)
     return buf
+
+
+class LayoutError(SolverError):
+    """CHOLMOD's structures, read through the declarations here, do not hold what they should."""
 
 
 def _defaults_match(c: _Common) -> bool:
@@ -140,41 +153,212 @@ def _defaults_match(c: _Common) -> bool:
             and c.dtype == _DOUBLE and c.status == 0 and c.malloc_count == 0 and c.memory_inuse == 0)
 
 
+# The known factor of the layout check: A = L L' is an arrow (row 0 full, rows 1 and 2 not coupled), so
+# AMD would order row 0 last, and its factor in its own order fills in at (2, 1). LDL': D = diag(4, 4, 4).
+_KNOWN_L = np.array([[2.0, 0.0, 0.0], [2.0, 2.0, 0.0], [1.0, -1.0, 2.0]])
+_KNOWN_ORDER = np.array([0, 2, 1])  # given to the supernodal check: not AMD's, and no postorder changes it
+
+
+def _as_array(address: int, dtype, n: int) -> np.ndarray:
+    ctype = {np.int64: c_int64, np.float64: c_double}[dtype]
+    return np.ctypeslib.as_array(ctypes.cast(address, POINTER(ctype)), (n,)).copy()
+
+
+def _entries(positions: np.ndarray, limit: int) -> None:
+    """LayoutError unless ``positions`` (offsets or counts read from a factor) lie in ``0 .. limit``."""
+    if positions.size and (positions.min() < 0 or positions.max() > limit):
+        raise LayoutError(f"a factor's offsets read {positions.tolist()}, beyond the {limit} entries a 3 by 3 "
+                          "factor holds")
+
+
+def _simplicial_lower(h: _FactorHead) -> np.ndarray:
+    """The dense lower triangle stored in a simplicial 3 by 3 factor (D on the diagonal, for LDL')."""
+    n = 3
+    size = int(h.nzmax)
+    _entries(np.array([size]), n * n)
+    p, nz = _as_array(h.p, np.int64, n + 1), _as_array(h.nz, np.int64, n)
+    _entries(np.concatenate([p, nz, p[:n] + nz]), size)
+    rows, values = _as_array(h.i, np.int64, size), _as_array(h.x, np.float64, size)
+    _entries(rows, n - 1)
+    out = np.zeros((n, n))
+    for j in range(n):
+        for k in range(p[j], p[j] + nz[j]):
+            out[rows[k], j] = values[k]
+    return out
+
+
+def _supernodal_lower(h: _FactorHead) -> np.ndarray:
+    """The dense lower triangle stored in a supernodal 3 by 3 factor of one supernode (a column-major block)."""
+    n = 3
+    first = _as_array(h.super, np.int64, 2)
+    pi, px = _as_array(h.pi, np.int64, 2), _as_array(h.px, np.int64, 2)
+    _entries(np.concatenate([first, pi, px]), n * n)
+    rows, values = _as_array(h.s, np.int64, n), _as_array(h.x, np.float64, n * n)
+    _entries(rows, n - 1)
+    out = np.zeros((n, n))
+    for jj in range(n):
+        for ii in range(jj, n):
+            out[rows[ii], jj] = values[ii + jj * n]
+    return out
+
+
+def verify_layout() -> None:
+    """Check that CHOLMOD, called through the structures declared here, factors a known matrix as known.
+
+    Factors ``A = L L'`` for the 3 by 3 ``L`` of ``_KNOWN_L``: simplicial
+    LDL' in its own order (``as_is``) and supernodal LL' in a given order
+    (one supernode: ``L`` is dense in that order), and compares what the
+    structures read back (the factor's kind, size, order, entries and
+    values, the analysis's counts, solves of one and two right-hand sides,
+    and of ``D``) with what is known of them: every field that
+    :class:`Factor` reads or writes. Where the factor's head reads wrong, its
+    arrays are not read.
+
+    Raises
+    ------
+    LayoutError
+        Naming what differs.
+    """
+    import scipy.sparse as sp
+
+    L = _KNOWN_L
+    A = sp.csr_matrix(L @ L.T)
+    x = np.array([1.0, 2.0, 3.0])
+    X = np.column_stack([x, -2 * x])
+    problems = []
+
+    def expect(what: str, found, wanted) -> bool:
+        found, wanted = np.asarray(found, dtype=float), np.asarray(wanted, dtype=float)
+        if found.shape != wanted.shape or not np.allclose(found, wanted, rtol=1e-12, atol=1e-12):
+            problems.append(f"{what}: {found.tolist()} instead of {wanted.tolist()}")
+            return False
+        return True
+
+    factors = []
+    try:
+        ldl = Factor(A, None, simplicial=True, as_is=True)
+        factors.append(ldl)
+        h = ldl._head()
+        if expect("the simplicial factor's size, first failed column, kind (LL', supernodal)",
+                  [h.n, h.minor, h.is_ll, h.is_super], [3, 3, 0, 0]):
+            expect("its order (the matrix's own)", ldl.permutation(), [0, 1, 2])
+            expect("its entries and operations", [ldl.entries, ldl.flops, ldl.nnz], [6, 14, 6])
+            unit = L / np.diag(L)
+            expect("its D and unit L", _simplicial_lower(h), np.tril(unit, -1) + np.diag(np.diag(L) ** 2))
+            expect("its solve of A x = b", ldl.solve(A @ x), x)
+            expect("its solve of A X = B", ldl.solve(A @ X), X)
+            expect("its solve of D x = b", ldl.solve(np.ones(3), SYS_D), 1 / np.diag(L) ** 2)
+        ll = Factor(A, _KNOWN_ORDER, simplicial=False)
+        factors.append(ll)
+        h = ll._head()
+        if expect("the supernodal factor's size, first failed column, kind (LL', supernodal), supernodes, "
+                  "row indices, entries", [h.n, h.minor, h.is_ll, h.is_super, h.nsuper, h.ssize, h.xsize],
+                  [3, 3, 1, 1, 1, 3, 9]):
+            expect("its order (the one given)", ll.permutation(), _KNOWN_ORDER)
+            P = A.toarray()[np.ix_(_KNOWN_ORDER, _KNOWN_ORDER)]
+            expect("its L", _supernodal_lower(h), np.linalg.cholesky(P))
+            expect("its solve of A X = B", ll.solve(A @ X), X)
+    except LayoutError as exc:
+        problems.append(str(exc))
+    except SolverError as exc:
+        problems.append(f"the known matrix fails ({exc})")
+    finally:
+        for f in factors:
+            f._free()
+    if problems:
+        raise LayoutError("CHOLMOD's structures do not read as declared: " + "; ".join(problems))
+
+
 def available() -> bool:
-    """Whether CHOLMOD can be called directly (found, version 3, and its structures as declared)."""
+    """Whether CHOLMOD can be called directly (found, version 3, and its structures as declared).
+
+    The first call binds the library and checks it; where its structures do
+    not read as declared (:class:`LayoutError`), a RuntimeWarning says what
+    differed and CHOLMOD is called through cvxopt's wrappers instead.
+    """
+    global _usable
+    if _usable is None:
+        with _binding:
+            if _usable is None:
+                _usable = _bind_checked()
+    return _usable
+
+
+def _bind_checked() -> bool:
+    """Bind the library to ``_lib`` and check it (:func:`available`); False, with ``_lib`` None, where it fails."""
     global _lib
-    if _lib is None:
-        _lib = False
-        path = _library_path()
-        if path is not None:
-            try:
-                lib = _bind(path)
-                version = (c_int * 3)()
-                lib.cholmod_version(version)
-                if version[0] == 3 and _defaults_match(_Common.from_buffer(_new_common(lib))):
-                    _lib = lib
-            except (OSError, AttributeError):
-                pass
-    return _lib is not False
+    path = _library_path()
+    if path is None:
+        return False
+    try:
+        lib = _bind(path)
+        version = (c_int * 3)()
+        lib.cholmod_version(version)
+    except (OSError, AttributeError):
+        return False
+    if version[0] != 3:  # another CHOLMOD: its structures are not the ones declared here
+        return False
+    _lib = lib  # the known factor's Factor objects call it
+    try:
+        if not _defaults_match(_Common.from_buffer(_new_common(lib))):
+            raise LayoutError("cholmod_common does not read back the defaults that cholmod_l_start writes")
+        verify_layout()
+    except LayoutError as exc:
+        _lib = None
+        warnings.warn(f"CHOLMOD in {path} is called through cvxopt's wrappers instead of directly (slower): {exc}",
+                      RuntimeWarning, stacklevel=3)
+        return False
+    return True
+
+
+class _ThreadCommon:
+    """One thread's ``cholmod_common``: started when made, finished (its workspace freed) when it is dropped.
+
+    A thread's :data:`_state` holds it, so it is dropped when the thread
+    ends (and at the interpreter's exit for the main thread).
+    """
+
+    def __init__(self, lib):
+        self.buffer = _new_common(lib)
+        self.head = _Common.from_buffer(self.buffer)
+        self.head.print = 0  # errors are raised here, not printed
+        self.finalizer = weakref.finalize(self, lib.cholmod_l_finish, self.buffer)
 
 
 def _common() -> tuple[ctypes.Array, _Common]:
     """This thread's ``cholmod_common`` (made on first use) and its declared head."""
     common = getattr(_state, "common", None)
     if common is None:
-        buf = _new_common(_lib)
-        head = _Common.from_buffer(buf)
-        head.print = 0  # errors are raised here, not printed
-        common = _state.common = (buf, head)
-    return common
+        common = _state.common = _ThreadCommon(_lib)
+    return common.buffer, common.head
 
 
 class Declined(Exception):
-    """A factorization not made: its analysis counted operations (``flops``) outside the range asked for."""
+    """A factorization not made: its analysis counted operations (``flops``) outside the range asked for.
 
-    def __init__(self, flops: float):
+    ``entries`` is the analysis's count of the factor's entries.
+    """
+
+    def __init__(self, flops: float, entries: float = float("nan")):
         super().__init__(f"{flops:.3g} operations")
         self.flops = flops
+        self.entries = entries
+
+
+def analyze(A, order: np.ndarray | None = None, simplicial: bool = False, as_is: bool = False) -> tuple[float, float]:
+    """CHOLMOD's symbolic analysis of ``A`` alone: ``(entries, flops)`` of the factor it would make.
+
+    The arguments are :class:`Factor`'s; nothing is factored and the analysis
+    is freed at once. It costs a small part of the factorization, and memory
+    of the order of ``A``'s, so it tells a factorization's memory before it
+    is attempted. ``entries`` is CHOLMOD's count of the factor's non-zeros
+    (``lnz``); ``flops`` that of the factorization's floating-point operations.
+    """
+    try:
+        Factor(A, order, simplicial, max_flops=-1.0, as_is=as_is)
+    except Declined as d:
+        return d.entries, d.flops
+    raise AssertionError("unreachable: max_flops=-1 declines every factorization")
 
 
 class Factor:
@@ -210,6 +394,8 @@ class Factor:
     flops : float
         CHOLMOD's count of the factorization's floating-point operations
         (an LL' count, from the analysis).
+    entries : float
+        The analysis's count of the factor's non-zeros (``lnz``).
 
     Raises
     ------
@@ -248,10 +434,11 @@ class Factor:
                 self._free()
                 raise SolverError(f"CHOLMOD's analysis failed (status {c.status})")
             self.flops = float(c.fl)
+            self.entries = float(c.lnz)
             if ((min_flops is not None and self.flops < min_flops)
                     or (max_flops is not None and self.flops >= max_flops)):
                 self._free()
-                raise Declined(self.flops)
+                raise Declined(self.flops, self.entries)
             _lib.cholmod_l_factorize(ctypes.byref(S), ptr, buf)
             status = c.status
         finally:

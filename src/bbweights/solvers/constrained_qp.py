@@ -43,11 +43,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InfeasibleError, InputError, SolverError
-from .linalg import factorize
+from .factorization import factorize
 from .parallel import column_workers, map_columns
-from .result import QPResult, QPStatus, quadratic_objective
+from .result import QPResult, QPStatus, quadratic_objective, total_gap
 
-Progress = Callable[[int, int, str], None]
+from ..progress import Progress
 
 
 @dataclass(frozen=True)
@@ -143,18 +143,15 @@ class ConstrainedQPOptions:
         Active-set iterations per column before the fallback takes over.
     tol : float
         Feasibility tolerance of inactive constraints, and of multiplier signs
-        relative to the gradient's scale. The triharmonic gradient is large
-        near the handles and small far from them, so on k = 3 problems this
-        test kept wrong-signed order constraints (0.4% above the optimum that
-        Clarabel found on a test square); 1e-13 is right there, and
-        :func:`bbweights.methods.constraints.solve_columns` uses it for
-        k >= 3. For k = 2 it changes no energy on the shared cases but makes
-        the hand's columns cycle (2 fallbacks, 67 s instead of 21 s).
+        relative to the gradient's scale. The triharmonic gradient spans many
+        orders of magnitude, so triharmonic problems need a tighter one:
+        :func:`bbweights.methods.constraints.solve_columns` uses 1e-13 for
+        k >= 3 (docs/solver-design.md says why not for k = 2).
     fallback : str or None
         Reference backend for columns that cycle or hit ``max_iter``
         ("clarabel", "osqp"; None: report the failure).
     linear_solver : str
-        Factorization backend (see :mod:`bbweights.solvers.linalg`).
+        Factorization backend (see :mod:`bbweights.solvers.factorization`).
     workers : int or None
         Processes solving columns side by side; None uses every core when the
         problem is large enough to gain from it, 1 solves in this process.
@@ -166,6 +163,10 @@ class ConstrainedQPOptions:
     linear_solver: str = "cholmod"
     workers: int | None = None
 
+    def __post_init__(self):
+        if int(self.max_iter) < 1:
+            raise InputError(f"ConstrainedQPOptions.max_iter must be at least 1, got {self.max_iter!r}")
+
 
 @dataclass(frozen=True)
 class _Column:
@@ -176,6 +177,8 @@ class _Column:
     kkt: float
     fell_back: bool
     infeasible: bool = False
+    gap: float = np.inf  # certified relative duality gap
+    status: QPStatus = QPStatus.SOLVED  # where not converged: why
 
 
 class ConstrainedQP:
@@ -201,7 +204,20 @@ class ConstrainedQP:
         self.H = sp.csr_matrix(H)
         self.n = self.H.shape[0]
         self.options = options or ConstrainedQPOptions()
+        if not isinstance(self.options, ConstrainedQPOptions):
+            raise InputError(f"options: {type(self.options).__name__} do not apply to ConstrainedQP; use "
+                             "ConstrainedQPOptions")
         self._absH = abs(self.H)
+        self._H_factor = None  # H's factorization, for the duality gap (made once)
+
+    def _full_factor(self):
+        """H's factorization (made once), or False where H does not factor (no gap is certified then)."""
+        if self._H_factor is None:
+            try:
+                self._H_factor = factorize(self.H, backend=self.options.linear_solver)
+            except SolverError:
+                self._H_factor = False
+        return self._H_factor
 
     # ------------------------------------------------------------ one step
     def _edges(self, c: LinearConstraints):
@@ -318,7 +334,7 @@ class ConstrainedQP:
         return lam
 
     # ---------------------------------------------------------- one column
-    def _column(self, f: np.ndarray, c: LinearConstraints, x0: np.ndarray | None) -> _Column:
+    def _column(self, f: np.ndarray, c: LinearConstraints, x0: np.ndarray | None, offset: float = 0.0) -> _Column:
         n, opt = self.n, self.options
         E, val = self._edges(c)
         fscale = max(float(np.abs(f).max(initial=0.0)), 1e-300)
@@ -342,6 +358,7 @@ class ConstrainedQP:
         x = lam = mu_in = None
         converged = False
         careful = False
+        why = QPStatus.MAX_ITERATIONS
         it = 0
         for it in range(1, opt.max_iter + 1):
             for _ in range(len(E) + 1):  # resolve conflicting glued values by dropping edges
@@ -352,6 +369,7 @@ class ConstrainedQP:
                 new = conflict & ~S_prev
                 S = S & ~(new if new.any() else conflict)
             if x_new is None:
+                why = QPStatus.NUMERICAL_ERROR  # the glued values kept conflicting
                 break
             x, lam, mu_in = x_new, lam_new, mu_new
             nfac += 2
@@ -374,40 +392,48 @@ class ConstrainedQP:
                 # A fixed point is optimal only if the general rows hold too: they cannot when the
                 # active simple constraints fix every unknown of a row (the Schur system is singular).
                 converged = c.violation(x) <= 100 * tol_c
+                if not converged:
+                    why = QPStatus.NUMERICAL_ERROR  # a fixed point that misses a general row
                 break
             key = (S_new.tobytes(), R_new.tobytes())
             if key in seen:
                 if careful:
-                    break  # cycling even so: the reference backend takes over
+                    why = QPStatus.CYCLED  # cycling even so: the reference backend takes over
+                    break
                 careful = True
                 seen.clear()
             seen.add(key)
             S_prev = S
             S, R_in = S_new, R_new
         if converged:
-            return _Column(x, it, nfac, True, self._kkt(f, c, x, E, val, S, lam, mu_in), False)
+            return _Column(x, it, nfac, True, self._kkt(f, c, x, E, val, S, lam, mu_in), False,
+                           gap=self._gap(f, c, x, E, val, S, lam, mu_in, offset))
         if opt.fallback is None:
-            xx = x if x is not None else np.clip(np.zeros(n), c.lo, c.hi)
-            return _Column(xx, it, nfac, False, np.inf, False)
+            if x is None:
+                return _Column(np.clip(np.zeros(n), c.lo, c.hi), it, nfac, False, np.inf, False, status=why)
+            return _Column(x, it, nfac, False, np.inf, False, status=why,
+                           gap=self._gap(f, c, x, E, val, S, lam, mu_in, offset))
         from .reference import solve_qp
 
         A_eq, b_eq, A_in, b_in = c.reference_rows()
         ref = solve_qp(self.H, f, lo=c.lo, hi=c.hi, A_eq=A_eq, b_eq=b_eq, A_ineq=A_in, b_ineq=b_in,
-                       backend=opt.fallback)
+                       backend=opt.fallback, offset=offset)
         if ref.status is QPStatus.INFEASIBLE:
-            return _Column(ref.x[:, 0], it, nfac, False, np.inf, True, infeasible=True)
+            return _Column(ref.x[:, 0], it, nfac, False, np.inf, True, infeasible=True, status=QPStatus.INFEASIBLE)
         # Polish: one more active-set pass from the reference point makes the active constraints exact.
         polished = ConstrainedQP(self.H, ConstrainedQPOptions(max_iter=opt.max_iter, tol=opt.tol, fallback=None,
                                                               linear_solver=opt.linear_solver))
-        p = polished._column(f, c, ref.x[:, 0])
-        total = it + p.iterations + int(ref.iterations[0])
+        polished._H_factor = self._H_factor
+        p = polished._column(f, c, ref.x[:, 0], offset)
+        total = it + p.iterations + ref.total_iterations
         if p.converged:
-            return _Column(p.x, total, nfac + p.factorizations, True, p.kkt, True)
-        # The reference's answer stands; our residual is not defined for it (NaN: not measured).
-        return _Column(ref.x[:, 0], total, nfac, ref.success, np.nan, True)
+            return _Column(p.x, total, nfac + p.factorizations, True, p.kkt, True, gap=p.gap)
+        # The reference's answer stands, with its own residual and gap.
+        return _Column(ref.x[:, 0], total, nfac + ref.factorizations, ref.success, float(ref.kkt_residual[0]), True,
+                       gap=float(ref.duality_gap[0]), status=ref.status)
 
-    def _kkt(self, f, c, x, E, val, S, lam, mu_in) -> float:
-        """Scale-free KKT residual: stationarity, multiplier signs and feasibility, in the units of each."""
+    def _lagrangian_gradient(self, f, c, x, E, S, lam, mu_in):
+        """``H x + f`` plus the active edges' and rows' multipliers' terms: (gradient, equality multipliers)."""
         n = self.n
         r = self.H @ x + f
         if c.A_in.shape[0]:
@@ -419,17 +445,55 @@ class ConstrainedQP:
         np.add.at(Cl, up[up < n], lam[idx][up < n])
         np.add.at(Cl, dn[dn < n], -lam[idx][dn < n])
         res = r - Cl
+        mu_eq = np.zeros(c.A_eq.shape[0])
         if c.A_eq.shape[0]:  # equality multipliers by least squares: the rows are few
             mu_eq = np.linalg.lstsq(c.A_eq.T.toarray(), -res, rcond=None)[0]
             res = res + c.A_eq.T @ mu_eq
+        return res, mu_eq
+
+    def _kkt(self, f, c, x, E, val, S, lam, mu_in) -> float:
+        """Scale-free KKT residual: stationarity, multiplier signs and feasibility, in the units of each."""
+        res, _ = self._lagrangian_gradient(f, c, x, E, S, lam, mu_in)
         scale = max(float((self._absH @ np.abs(x) + np.abs(f)).max(initial=0.0)), np.finfo(float).tiny)
         stationarity = np.abs(res).max(initial=0.0) / scale
         signs = max(-lam.min(initial=0.0), -mu_in.min(initial=0.0)) / scale
         return float(max(stationarity, signs, c.violation(x)))
 
+    def _gap(self, f, c, x, E, val, S, lam, mu_in, offset: float) -> float:
+        """Certified relative duality gap of ``clip(x)``, from the step's multipliers (their signs clipped).
+
+        Each active edge ``(u, d)`` is the constraint ``x_d - x_u <= 0`` with
+        multiplier ``lam_e >= 0``, the rows ``A_in x <= b_in`` have ``mu_in >= 0``
+        and the equalities their least-squares ``mu_eq``. With ``r`` the
+        Lagrangian's gradient at ``x``, its minimum is ``L(x) - 1/2 r' H^-1 r``,
+        a lower bound of the optimum (weak duality), so
+
+            gap = p(clip(x)) - p(x) - (constraint terms of L at x) + 1/2 r' H^-1 r
+
+        bounds ``p(clip(x)) - p*`` from above; relative to ``|p(clip(x)) + offset|``.
+        """
+        n = self.n
+        factor = self._full_factor()
+        if factor is False:
+            return np.inf
+        lam = np.where(S, np.maximum(lam, 0.0), 0.0)
+        mu_in = np.maximum(mu_in, 0.0)
+        r, mu_eq = self._lagrangian_gradient(f, c, x, E, S, lam, mu_in)
+        xe = np.concatenate([x, val[n:]])
+        terms = float(lam @ (xe[E[:, 1]] - xe[E[:, 0]]))
+        if c.A_in.shape[0]:
+            terms += float(mu_in @ (c.A_in @ x - c.b_in))
+        if c.A_eq.shape[0]:
+            terms += float(mu_eq @ (c.A_eq @ x - c.b_eq))
+        xc = np.clip(x, c.lo, c.hi)
+        primal_c = float(0.5 * xc @ (self.H @ xc) + f @ xc)
+        primal = float(0.5 * x @ (self.H @ x) + f @ x)
+        gap = primal_c - primal - terms + 0.5 * float(r @ factor.solve(r))
+        return max(gap, 0.0) / max(abs(primal_c + offset), np.finfo(float).tiny)
+
     # ------------------------------------------------------------- public
     def solve(self, F: np.ndarray, constraints, x0: np.ndarray | None = None,
-              progress: Progress | None = None) -> QPResult:
+              progress: Progress | None = None, offset: np.ndarray | float = 0.0) -> QPResult:
         """Solve every column of ``F`` under its own constraints.
 
         Parameters
@@ -443,13 +507,21 @@ class ConstrainedQP:
             violates) start active. None starts with none active (the first
             step is the unconstrained minimizer).
         progress : callable(done, total, message) or None
+        offset : float or (m,) float
+            Constant added to each column's objective (the energy of the fixed
+            values): the duality gaps are relative to ``|objective + offset|``.
 
         Returns
         -------
         QPResult
             ``x`` feasible to ``options.tol``; ``kkt_residual`` the scale-free
-            residual of each column; ``status`` SOLVED when every column is
-            optimal, INFEASIBLE when a column's constraints cannot hold.
+            residual of each column, ``duality_gap`` its certified gap
+            (:meth:`_gap`; the reference's where its answer stands);
+            ``status`` SOLVED when every column is optimal, INFEASIBLE when a
+            column's constraints cannot hold, else the worst column's (CYCLED
+            where it cycled in the careful rule too, MAX_ITERATIONS at the
+            cap, NUMERICAL_ERROR where a fixed point misses a general row),
+            where no fallback was asked for or the fallback failed.
 
         Raises
         ------
@@ -468,20 +540,25 @@ class ConstrainedQP:
         X = np.empty_like(F2)
         iters = np.zeros(m, np.int64)
         kkt = np.full(m, np.inf)
+        gaps = np.full(m, np.inf)
         fell = np.zeros(m, bool)
         ok = np.zeros(m, bool)
         infeasible = np.zeros(m, bool)
-        nfac = 0
+        statuses = [QPStatus.SOLVED] * m
+        nfac = int(self._H_factor is None)
+        nfac -= self._full_factor() is False  # made before the workers fork: they share it
         violation = 0.0
         X0 = None if x0 is None else np.asarray(x0, float).reshape(self.n, m)
+        offsets = np.broadcast_to(np.asarray(offset, dtype=float), (m,))
         workers = column_workers(self.options.workers, m, self.H.nnz * m)
         done = 0
-        for j, col in map_columns(lambda j: self._column(F2[:, j], cons[j], None if X0 is None else X0[:, j]),
-                                  range(m), workers):
+        for j, col in map_columns(lambda j: self._column(F2[:, j], cons[j], None if X0 is None else X0[:, j],
+                                                         float(offsets[j])), range(m), workers):
             violation = max(violation, cons[j].violation(col.x))
             X[:, j] = np.clip(col.x, cons[j].lo, cons[j].hi) + 0.0
             iters[j], kkt[j], fell[j], ok[j], infeasible[j] = (col.iterations, col.kkt, col.fell_back,
                                                               col.converged, col.infeasible)
+            gaps[j], statuses[j] = col.gap, (QPStatus.SOLVED if col.converged else col.status)
             nfac += col.factorizations
             done += 1
             if progress is not None:
@@ -492,18 +569,22 @@ class ConstrainedQP:
         elif ok.all():
             status, message = QPStatus.SOLVED, "all columns reached a KKT point"
         else:
-            status = QPStatus.MAX_ITERATIONS
-            message = f"columns {np.flatnonzero(~ok).tolist()} did not converge"
+            status = QPStatus.worst(statuses)
+            message = "; ".join(f"columns {[j for j in range(m) if statuses[j] is s]} did not converge ({s.value})"
+                                for s in QPStatus if s is not QPStatus.SOLVED and s in statuses)
+        objective = quadratic_objective(self.H, F2, X)
         return QPResult(x=X, status=status, message=message, solver="pdas-constrained", iterations=iters,
-                        factorizations=nfac, objective=quadratic_objective(self.H, F2, X), max_violation=violation,
-                        kkt_residual=kkt, seconds=time.perf_counter() - t0, fallbacks=fell,
-                        duality_gap=np.full(m, np.nan))
+                        factorizations=nfac, objective=objective, max_violation=violation,
+                        kkt_residual=kkt, seconds=time.perf_counter() - t0, fallbacks=fell, duality_gap=gaps,
+                        cg_iterations=np.zeros(m, np.int64), total_iterations=int(iters.sum()),
+                        total_cg_iterations=0, total_duality_gap=total_gap(gaps, objective + offsets))
 
 
 def solve_constrained_qp(H: sp.spmatrix, F: np.ndarray, constraints, x0: np.ndarray | None = None,
-                         options: ConstrainedQPOptions | None = None, progress: Progress | None = None) -> QPResult:
+                         options: ConstrainedQPOptions | None = None, progress: Progress | None = None,
+                         offset: np.ndarray | float = 0.0) -> QPResult:
     """One-shot :meth:`ConstrainedQP.solve`; see :class:`ConstrainedQP`."""
-    return ConstrainedQP(H, options).solve(F, constraints, x0=x0, progress=progress)
+    return ConstrainedQP(H, options).solve(F, constraints, x0=x0, progress=progress, offset=offset)
 
 
 __all__ = ["ConstrainedQP", "ConstrainedQPOptions", "LinearConstraints", "SolverError", "solve_constrained_qp"]

@@ -1,25 +1,40 @@
 """Independent columns solved side by side, in forked worker processes.
 
 Each handle's problem shares the matrix but nothing else, so the columns are
-spread over the cores. The workers are forked, so they inherit the solver
-(its matrix and factorizations) instead of receiving a pickled copy; only the
-column index goes out and the column's result comes back. Each worker's BLAS
-is limited to one thread, the processes being the parallelism.
+spread over the cores. The workers are forked (:class:`ColumnExecutor`), so
+they inherit the solver (its matrix and factorizations) instead of receiving
+a pickled copy; only the column index goes out and the column's result comes
+back. Each worker's BLAS is limited to one thread, the processes being the
+parallelism.
+
+A worker ends when the process that forked it ends, however that ends
+(``kill -9`` included): see :func:`die_with_parent`.
 """
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import signal
+import sys
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable, Iterator, TypeVar
 
 R = TypeVar("R")
 
-_TASK: Callable | None = None  # what a forked worker runs, set just before the pool forks
-
 # Below this much work (matrix non-zeros times columns) forking costs more than it gains: measured, it
 # already pays for woody-sized 2-D problems (3.6 s -> 1.8 s on two cores) and for the demo's 0.2 s one.
 MIN_PARALLEL_WORK = 100_000
+
+# How often (seconds) a worker's watcher thread looks whether its parent still lives (where the kernel
+# cannot be asked to end the worker with its parent).
+PARENT_POLL_SECONDS = 0.5
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+_USE_PDEATHSIG = sys.platform.startswith("linux")  # tests turn it off to exercise the watcher alone
 
 
 def can_fork() -> bool:
@@ -50,36 +65,189 @@ def one_blas_thread():
     return threadpool_limits(1)
 
 
-def _run(j: int):
-    return _TASK(j)
+def die_with_parent(parent: int) -> None:
+    """Make this forked process end as soon as process ``parent`` (the one that forked it) ends.
+
+    Call it first thing in a worker, with the parent's ``os.getpid()`` taken
+    before the fork. On Linux the kernel is asked to SIGKILL this process
+    when the parent's forking thread exits (``prctl(PR_SET_PDEATHSIG)``),
+    which covers ``kill -9`` of the parent; everywhere a daemon thread also
+    checks every ``PARENT_POLL_SECONDS`` that ``os.getppid()`` is still
+    ``parent`` (an orphan is adopted by another process) and ends the process
+    with ``os._exit`` otherwise, even while its main thread is blocked
+    writing to a pipe nobody reads. A parent already gone ends it at once.
+    """
+    if _USE_PDEATHSIG:
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl: the watcher alone
+            pass
+    if os.getppid() != parent:  # the parent ended before the request took effect
+        os._exit(1)
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_SECONDS)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="bbweights-parent-watch", daemon=True).start()
 
 
-def map_columns(task: Callable[[int], R], order: Iterable[int], workers: int) -> Iterator[tuple[int, R]]:
+class ColumnSteps:
+    """Each column's latest active-set step and free entries, written where it runs and read here.
+
+    With ``shared`` the table lives in shared memory made before the workers
+    fork, so a forked worker's :meth:`record` is seen here at once (the
+    parent's ``tick`` of :func:`map_columns` reports it); otherwise it is
+    this process's own.
+
+    Parameters
+    ----------
+    m : int
+        Columns.
+    shared : bool
+        Whether forked workers will write it.
+    """
+
+    def __init__(self, m: int, shared: bool):
+        import numpy as np
+
+        if shared:
+            raw = mp.get_context("fork").RawArray("q", 2 * m)
+            self._table = np.frombuffer(raw, dtype=np.int64).reshape(m, 2)
+        else:
+            self._table = np.zeros((m, 2), dtype=np.int64)
+        self.finished = np.zeros(m, dtype=bool)
+
+    def record(self, j: int, step: int, free: int) -> None:
+        """Column ``j`` is at active-set step ``step`` with ``free`` free entries."""
+        self._table[j] = (step, free)
+
+    def message(self) -> str:
+        """The columns under way, e.g. "column 2 at active-set step 37 (1,234,567 free entries)"; "" if none.
+
+        Several are joined by ", ", the later ones as "column 4 at step 12 (...)".
+        """
+        running = [(j, int(s), int(f)) for j, (s, f) in enumerate(self._table) if s > 0 and not self.finished[j]]
+        return ", ".join(f"column {j + 1} at {'active-set ' if k == 0 else ''}step {s} ({f:,} free entries)"
+                         for k, (j, s, f) in enumerate(running))
+
+
+# In a worker process, and only there: the task that its pool's initializer received through the fork.
+_worker_task: Callable | None = None
+
+
+def _start_worker(parent: int, task: Callable) -> None:
+    global _worker_task
+    die_with_parent(parent)
+    one_blas_thread()
+    _worker_task = task
+
+
+def _run_in_worker(j: int):
+    return _worker_task(j)
+
+
+class ColumnExecutor:
+    """Forked worker processes that run one task on the column indices sent to them.
+
+    The task reaches the workers through the fork, as an argument of the
+    pool's initializer (with this process's id, for :func:`die_with_parent`):
+    it is never pickled, so it may use anything in this process, and this
+    process keeps nothing of it outside the executor. Executors are
+    independent: several may run at once, from several threads, each with its
+    own task.
+
+    Parameters
+    ----------
+    task : callable(int) -> result
+        Solves one column; its result must be picklable.
+    workers : int
+        Processes (at least 1), forked when the first column is sent.
+
+    Examples
+    --------
+    >>> with ColumnExecutor(lambda j: j * j, workers=2) as pool:
+    ...     sorted(pool.map(range(4)))
+    [(0, 0), (1, 1), (2, 4), (3, 9)]
+    """
+
+    def __init__(self, task: Callable[[int], R], workers: int):
+        self.task = task
+        self.workers = max(1, int(workers))
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> "ColumnExecutor":
+        self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("fork"),
+                                         initializer=_start_worker, initargs=(os.getpid(), self.task))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=True)
+
+    def map(self, order: Iterable[int], tick: Callable[[], None] | None = None,
+            every: float = 1.0) -> Iterator[tuple[int, R]]:
+        """Yield ``(j, task(j))`` for every ``j`` in ``order`` as the workers finish them (see :func:`map_columns`).
+
+        Raises
+        ------
+        SolverError
+            A worker process died (killed, e.g. by the kernel for lack of memory).
+        """
+        if self._pool is None:
+            raise RuntimeError("ColumnExecutor.map runs inside its `with` block")
+        futures = {self._pool.submit(_run_in_worker, j): j for j in order}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=every if tick is not None else None, return_when=FIRST_COMPLETED)
+            for fut in done:
+                try:
+                    value = fut.result()
+                except BrokenProcessPool as exc:
+                    from ..errors import SolverError
+
+                    raise SolverError("a worker process solving columns died (killed, perhaps by the system "
+                                      "for lack of memory); solve with fewer workers (workers=1)") from exc
+                yield futures[fut], value
+            if not done and tick is not None:
+                tick()
+
+
+def map_columns(task: Callable[[int], R], order: Iterable[int], workers: int,
+                tick: Callable[[], None] | None = None, every: float = 1.0) -> Iterator[tuple[int, R]]:
     """Yield ``(j, task(j))`` for every ``j`` in ``order``, as they finish.
 
     Parameters
     ----------
     task : callable(int) -> result
         Solves one column; it may use anything in this process (the workers
-        are forked). Its result must be picklable.
+        are forked, :class:`ColumnExecutor`). Its result must be picklable.
     order : iterable of int
         The columns, in the order to start them (longest first balances the
         cores best).
     workers : int
         Processes; 1 (or a platform without fork) runs here, in order.
+    tick : callable() or None
+        Called here about every ``every`` seconds while the workers run (to
+        report their progress, e.g. from shared memory they write); not
+        called when the columns run here (``task`` reports for itself then).
+    every : float
+        Seconds between ticks.
+
+    Raises
+    ------
+    SolverError
+        A worker process died (killed, e.g. by the kernel for lack of memory).
     """
-    global _TASK
     order = list(order)
     if workers <= 1 or len(order) <= 1 or not can_fork():
         for j in order:
             yield j, task(j)
         return
-    _TASK = task
-    try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
-                                 initializer=one_blas_thread) as pool:
-            futures = {pool.submit(_run, j): j for j in order}
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-    finally:
-        _TASK = None
+    with ColumnExecutor(task, workers) as pool:
+        yield from pool.map(order, tick, every)

@@ -23,24 +23,8 @@ solved in its own forked process, the parts of each product summed here;
 they are dealt out again at every step, by their free entries, and the
 duality gap's solves with ``H`` are split the same way. The primal iterate
 is followed through the conjugate gradients instead of being solved for
-afterwards, so a step of ``k`` iterations costs ``k + 1`` solves per group
-(it was ``k + 3``). With the three, the hand took 8.6 to 8.8 s instead of
-9.3 to 9.9 s (alternating runs, two processes), the same 20 steps and 197
-iterations to the same objective.
-
-The duality gap needs one solve with ``H`` per column; at steps where a
-lower bound of the gap (Cauchy-Schwarz on the last such solves, made afresh
-every ``GAP_PROBE_STEPS`` steps) already rules the stop out, they are
-spared, as in the per-handle solver. While the workers live, every
-process's BLAS runs one thread: numpy's OpenBLAS in the parent otherwise
-kept a second thread spinning on the core the worker needed. With the two,
-against 72551fe (two processes, one run after the other): the 20,034-vertex
-2-D character of the scaling benchmark 9.6 to 10.3 s against 13.0 to
-14.4 s (the same 59 steps and 204 conjugate-gradient iterations), 50,269
-vertices 33.6 against 47.3 s, the 49,885-vertex 3-D limb 31.1 against
-35.7 s; on the shared cases, where neither costs much, the times stay
-within this machine's noise (bbbunny 5.2 to 6.3 s against 5.3 to 6.3 s,
-one more CG iteration).
+afterwards, so a step of ``k`` iterations costs ``k + 1`` solves per group.
+While the workers live, every process's BLAS runs one thread.
 
 The preconditioner is ``sum_j E_j W_j H_jj W_j E_j'``, where the diagonal
 ``W_j`` weigh each free entry by the last iterate's value of it (at least
@@ -48,45 +32,37 @@ The preconditioner is ``sum_j E_j W_j H_jj W_j E_j'``, where the diagonal
 weights (``1 / D``, ``D`` the free entries per row) it would be ``S^{-1}``
 exactly when no entry is fixed, but S is far from that where supports end: a
 column near the end of its support (small weight) adds little to ``S``
-there, and the weights say how little. Measured with one process (CG
-iterations and seconds, equal weights against the iterate's):
-woody-points-2d 597 against 85 (3.5 against 2.0 s), woody-skeleton-2d 725
-against 117 (2.1 against 1.3 s), woody-cage-2d 369 against 95 (4.6 against
-3.0 s), hand-skeleton-3d 1,214 against 202 (55.6 against 20.0 s), for the
-same number of steps within one.
+there, and the weights say how little.
 
-Measured on woody-points-2d (with equal weights: 19 steps, 1,549 CG iterations, 5.1 s, with inner
-solves to at most 1e-6; 20 steps, 593 iterations and 2.7 s with the loose
-schedule of :func:`solve_simplex_qp`), not better: starting from the
-per-handle solution, normalized (21 steps; its zero set differs from the
-coupled one in 2,683 of 11,604 entries); eliminating the
-row sums instead (one free entry per row expressed by the others, then one
-sparse Cholesky per step of the remaining 11,000 unknowns, 70 to 140
-non-zeros per row): 20 steps, 0.27 s per factorization, 6.1 s.
+Stopping rule: that of :mod:`~bbweights.solvers.active_set` (shared with
+:class:`~bbweights.solvers.box_qp.BoxQP`) on the certified gap of the total
+energy (:func:`coupled_gap_terms`), a step being loose where its inner solves
+stopped above ``cg_rtol``. The gap's solves with ``H`` (one per column) are
+spared while a lower bound of the gap from the last ones rules the stop out,
+and made afresh at least every ``GAP_PROBE_STEPS`` steps, since the bound
+also sets the inner tolerance. A row never loses its last free entry.
 
-Also not better, measured with two processes: starting bbbunny-tetgen-3d
-from the per-handle solution, normalized, takes 25 steps instead of 31 and
-the hand 17 instead of 19, but the per-handle solve costs more than the
-steps saved; giving the conjugate gradients a fifth of the warm start's
-residual to reach instead of a tenth: bbbunny 30 steps instead of 31, the
-hand 21 instead of 19 (3.68 against 3.33 s); handing the parent's group a
-tenth or a fifth less work (it also runs the conjugate gradients): bbbunny
-4.89 to 5.30 s against 4.47 to 4.49 s. No column's free set stays the same
-from one step to the next (bbbunny, the hand, woody-cage), so no block's
-factorization could be kept.
+The measurements behind these choices, and the experiments that did not pay,
+are in ``docs/solver-design.md``.
 """
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import InputError
+from .active_set import ActiveSetStop
 from .box_qp import Progress
-from .linalg import PrincipalBlocks, conjugate_gradients, factorize
-from .parallel import column_workers, one_blas_thread
-from .result import GapProbe, QPResult, QPStatus, box_kkt_residual, quadratic_objective
+from .cg import conjugate_gradients
+from .factorization import factorize
+from .principal_blocks import PrincipalBlocks
+from .parallel import column_workers, die_with_parent, one_blas_thread
+from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 # The duality gap's solves with H are made afresh at least every this many steps, even where the lower
 # bound from the last ones rules the stop out: that bound also sets the inner solves' tolerance, and it
@@ -97,6 +73,63 @@ GAP_PROBE_STEPS = 3
 # The preconditioner's smallest weight of a free entry (the weights being the iterate's values, in [0, 1]).
 # On woody-points-2d 1e-2 took 157 CG iterations, 1e-3 88, 1e-4 85 and 1e-6 86.
 PRECONDITIONER_FLOOR = 1e-4
+
+
+@dataclass(frozen=True)
+class SimplexQPOptions:
+    """Options of :func:`solve_simplex_qp`.
+
+    Attributes
+    ----------
+    max_iter : int
+        Active-set steps before giving up. The count grows with the
+        resolution: the supports grow by about two rings per step.
+    tol_x : float
+        Set-test tolerance, in units of ``x``.
+    kkt_tol : float
+        Scale-free KKT residual that a fixed point of the active sets must reach.
+    gap_tol : float
+        Stop once the certified duality gap (:func:`coupled_gap_terms`) is at
+        most this times the total energy ``|sum_j objective_j + offset_j|``.
+    cg_rtol : float
+        Tightest relative residual of the inner conjugate-gradient solves.
+    cg_rtol_loose, cg_rtol_gap : float
+        Far from the optimum a step needs only the next guess of the zero
+        set: the inner solves stop at ``cg_rtol_gap`` times the last relative
+        gap, clipped to ``[cg_rtol, cg_rtol_loose]``, and at a tenth of the
+        warm start's residual at least; a fixed point or a repeat of the sets
+        reached so is confirmed with solves to ``cg_rtol``
+        (:mod:`~bbweights.solvers.active_set`).
+    linear_solver : str
+        Factorization backend (:mod:`bbweights.solvers.factorization`). A group's
+        free blocks form one block-diagonal factorization, so each
+        conjugate-gradient step is one solve per group whatever the wrapper.
+    workers : int or None
+        Processes sharing the columns' free blocks (each factors and solves
+        its group's; the conjugate gradients sum their parts); None uses
+        every core when the problem is large enough
+        (:func:`~bbweights.solvers.parallel.column_workers`), 1 works in this
+        process only.
+    gap_bound : bool
+        Spare the duality gap's solves with ``H`` (one per column) at steps
+        where a lower bound of the gap, from the last solves, already exceeds
+        ``gap_tol`` (made afresh every ``GAP_PROBE_STEPS`` steps even so).
+    """
+
+    max_iter: int = 300
+    tol_x: float = 1e-9
+    kkt_tol: float = 1e-8
+    gap_tol: float = 1e-7
+    cg_rtol: float = 1e-13
+    cg_rtol_loose: float = 0.1
+    cg_rtol_gap: float = 1.0
+    linear_solver: str = "cholmod"
+    workers: int | None = None
+    gap_bound: bool = True
+
+    def __post_init__(self):
+        if int(self.max_iter) < 1:
+            raise InputError(f"SimplexQPOptions.max_iter must be at least 1, got {self.max_iter!r}")
 
 
 class _ColumnBlocks:
@@ -182,20 +215,32 @@ class _ColumnBlocks:
         return self.H_factor.solve(D, refine=0)
 
 
-def _serve(conn, group: _ColumnBlocks) -> None:
-    """A forked worker's loop: run ``(method, args)`` requests on ``group`` until told to stop (None)."""
+def _serve(conn, group: _ColumnBlocks, parent: int, others: list) -> None:
+    """A forked worker's loop: run ``(method, args)`` requests on ``group`` until told to stop (None).
+
+    It ends with ``parent`` however that ends (:func:`~.parallel.die_with_parent`), and when its pipe
+    closes. ``others`` are the parent's ends of this worker's pipe and of the earlier workers', inherited
+    by the fork: closed here, so that each end lives in one process only.
+    """
+    die_with_parent(parent)
+    for other in others:
+        other.close()
     one_blas_thread()  # the processes share the cores (see _SplitBlocks)
-    while True:
-        msg = conn.recv()
-        if msg is None:
-            return
-        try:
-            out = None
-            for name, args in msg:  # calls that return nothing, then the one whose result is asked for
-                out = getattr(group, name)(*args)
-            conn.send((True, out))
-        except Exception as exc:  # handed to the parent, which raises it
-            conn.send((False, exc))
+    try:
+        while True:
+            msg = conn.recv()
+            if msg is None:
+                return
+            try:
+                out = None
+                for name, args in msg:  # calls that return nothing, then the one whose result is asked for
+                    out = getattr(group, name)(*args)
+                reply = (True, out)
+            except Exception as exc:  # handed to the parent, which raises it
+                reply = (False, exc)
+            conn.send(reply)
+    except (EOFError, OSError):  # the parent's end closed: nobody to serve
+        return
 
 
 class _SplitBlocks:
@@ -204,13 +249,13 @@ class _SplitBlocks:
     Each call goes to every group at once, the forked ones first, so the
     groups work side by side; sums over columns are summed over the groups.
     While the workers live, each process's BLAS (CHOLMOD's, numpy's) runs
-    one thread: left at one per core in every process, they took turns on
-    the cores (the 20,034-vertex 2-D character: 13.4 to 15.5 s against 8.1
-    to 10.0 s).
-    At each :meth:`factor` the columns are dealt out afresh, by their free
-    entries (the supports change size as the solve goes on: on the hand the
-    groups dealt out once ended 17 % apart). The workers are forked once,
-    after ``principal`` and ``H_factor`` exist, and live until :meth:`close`.
+    one thread: left at one per core in every process, they take turns on
+    the cores. At each :meth:`factor` the columns are dealt out afresh, by
+    their free entries (the supports change size as the solve goes on).
+    The workers are forked once,
+    after ``principal`` and ``H_factor`` exist, and live until :meth:`close`
+    or until this process ends, however it ends; one that dies (killed for
+    memory) raises SolverError here instead of leaving this process waiting.
     """
 
     def __init__(self, principal: PrincipalBlocks, H_factor, groups: list[np.ndarray], backend: str, n: int):
@@ -219,22 +264,30 @@ class _SplitBlocks:
         self.links, self.procs = [], []
         self._queued = []  # calls for the workers that return nothing, sent with the next request
         ctx = mp.get_context("fork")
+        parent = os.getpid()
         for group in self.groups[1:]:
             here, there = ctx.Pipe()
-            proc = ctx.Process(target=_serve, args=(there, group), daemon=True)
+            proc = ctx.Process(target=_serve, args=(there, group, parent, [*self.links, here]), daemon=True)
             proc.start()
+            there.close()  # the worker's end lives in the worker only: its death closes the pipe
             self.links.append(here)
             self.procs.append(proc)
         self._limits = one_blas_thread() if self.procs else None  # restored by close()
 
     def _each(self, name: str, args: list[tuple]) -> list:
         """``group.name(*args[k])`` on every group ``k``, side by side; the results in group order."""
-        for link, a in zip(self.links, args[1:]):
-            link.send(self._queued + [(name, a)])
+        for link, proc, a in zip(self.links, self.procs, args[1:]):
+            try:
+                link.send(self._queued + [(name, a)])
+            except OSError:
+                raise _died(proc) from None
         self._queued = []
         out = [getattr(self.groups[0], name)(*args[0])]
-        for link in self.links:
-            ok, value = link.recv()
+        for link, proc in zip(self.links, self.procs):
+            try:
+                ok, value = link.recv()
+            except (EOFError, OSError):  # the worker's end closed (or reset) when it died
+                raise _died(proc) from None
             if not ok:
                 raise value
             out.append(value)
@@ -304,6 +357,47 @@ class _SplitBlocks:
         if self._limits is not None:
             self._limits.restore_original_limits()
             self._limits = None
+
+
+def _died(proc) -> Exception:
+    """The SolverError for a worker that ended while it had work (its pipe closed)."""
+    from ..errors import SolverError
+
+    proc.join(timeout=5)
+    return SolverError(f"a worker process of the coupled solve died (exit code {proc.exitcode}: killed, perhaps by "
+                       "the system for lack of memory); solve with workers=1")
+
+
+def _check_memory(H, m: int, rows: np.ndarray | None, backend: str, predicted):
+    """Refuse (ResourceError) a coupled solve whose estimated memory does not fit; returns H's predicted factor.
+
+    With ``rows`` None: the factorization of ``H`` and the free blocks' order (copies of ``H``). With
+    ``rows (m,)``, the free entries of each column: the stacked free blocks' factors, each estimated as
+    the whole ``H``'s (``predicted``) scaled by its share of the rows (a principal block fills no more
+    than the whole in the same order), with the blocks taken out of ``H``.
+    """
+    from ..resources import factor_memory, fits_in_memory, require_memory, sparse_bytes
+    from .box_qp import MEMORY_CHECK_MIN_ROWS
+    from .factorization import predicted_factor
+
+    n = H.shape[0]
+    if n < MEMORY_CHECK_MIN_ROWS and fits_in_memory(20.0 * n * n * (m + 1)):  # not even dense factors
+        return None
+    if predicted is None and rows is None:
+        predicted = predicted_factor(H, backend=backend)
+    if predicted is None:
+        return None
+    entries, mode = predicted.entries, predicted.mode
+    h = sparse_bytes(H)
+    if rows is None:
+        need, what = factor_memory(entries, mode) + int(1.6 * h) + 6 * n * m * 8, "factoring its matrix"
+    else:
+        share = float(np.sum(rows)) / max(n, 1)
+        need, what = int(share * (factor_memory(entries, "supernodal") + h)), "factoring its columns' free blocks"
+    require_memory(need, f"the coupled partition-of-unity solve ({m} columns, {n:,} unknowns), {what},",
+                   "solve each handle on its own (without partition of unity), whose blocks are factored a few at "
+                   "a time, or a coarser mesh")
+    return predicted
 
 
 def _column_groups(sizes: np.ndarray, workers: int) -> list[np.ndarray]:
@@ -382,12 +476,23 @@ def coupled_gap_terms(H: sp.spmatrix, F: np.ndarray, X: np.ndarray, lam: np.ndar
     return Xf, primal, partial, delta, G
 
 
-def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None, max_iter: int = 300,
-                     tol_x: float = 1e-9, kkt_tol: float = 1e-8, gap_tol: float = 1e-7,
-                     offset: float = 0.0, cg_rtol: float = 1e-13, cg_rtol_loose: float = 0.1,
-                     cg_rtol_gap: float = 1.0, linear_solver: str = "cholmod", workers: int | None = None,
-                     gap_bound: bool = True, support: np.ndarray | None = None,
-                     progress: Progress | None = None) -> QPResult:
+def _gap_shares(H, F, X, lam, delta, energies, support=None) -> np.ndarray:
+    """(m,) each column's share of the certified gap of :func:`coupled_gap_terms` (absolute; they add up to it).
+
+    With the feasible point ``Xf`` (rows summing to one), ``lam'1 = sum_j
+    lam'xf_j``, so the gap is the sum over the columns of
+    ``p_j(xf_j) + lam'xf_j - d_j``, ``d_j`` the minimum of column ``j``'s
+    Lagrangian: each share is that column's own Lagrangian gap, at least
+    zero. ``energies (m,)`` are ``delta_j' H^-1 delta_j``.
+    """
+    Xf = _onto_simplex(X, support)
+    rest = -0.5 * np.einsum("ij,ij->j", X, H @ X) + np.einsum("ij,ij->j", X, delta) - lam @ Xf
+    return np.maximum(quadratic_objective(H, F, Xf) - rest + 0.5 * energies, 0.0)
+
+
+def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None,
+                     options: SimplexQPOptions | None = None, offset: np.ndarray | float = 0.0,
+                     support: np.ndarray | None = None, progress: Progress | None = None) -> QPResult:
     """Solve the coupled partition-of-unity QP (see module docstring).
 
     Parameters
@@ -399,48 +504,12 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     x0 : (n, m) float or None
         Warm start; its zero (or negative) entries are the initial fixed set.
         None starts from the per-column unconstrained solutions, normalized.
-    max_iter : int
-        Active-set iterations before giving up. The count grows with the
-        resolution (the supports grow by about two rings per step): 16 to 30
-        on the shared cases, 59 at 20,034 2-D vertices of the scaling
-        benchmark's character, more than 100 at 99,796 and 199,132 (the cap
-        before; 147 s and 407 s with this one).
-    tol_x, kkt_tol : float
-        Set-test tolerance (in units of x) and the scale-free KKT residual
-        that a fixed point of the active sets must reach.
-    gap_tol : float
-        Stop once the certified duality gap (:func:`coupled_gap_terms`) is at
-        most this times the total energy ``|objective + offset|``.
-    offset : float
-        Constant added to the total objective (the energy of the fixed values).
-    cg_rtol : float
-        Tightest relative residual of the inner conjugate-gradient solves.
-    cg_rtol_loose, cg_rtol_gap : float
-        Far from the optimum a step needs only the next guess of the zero
-        set: the inner solves stop at ``cg_rtol_gap`` times the last relative
-        gap, clipped to ``[cg_rtol, cg_rtol_loose]``, and at a tenth of the
-        warm start's residual at least; a fixed point of the sets reached so
-        is confirmed with solves to ``cg_rtol``. Steps and CG iterations
-        against the previous defaults (``1e-2``, ``0.1``): hand-skeleton-3d
-        19 and 114 against 20 and 197 (6.4 against 8.2 s), bbbunny-tetgen-3d
-        30 and 306 against 30 and 450, woody-points-2d 19 and 55 against 20
-        and 73, woody-skeleton-2d 19 and 67 against 19 and 105,
-        woody-cage-2d 16 and 56 against 17 and 84. Looser still (``3.0``
-        times the gap) saved CG iterations but cost bbbunny a step.
-    linear_solver : str
-        Factorization backend (:mod:`bbweights.solvers.linalg`). A group's
-        free blocks form one block-diagonal factorization, so each
-        conjugate-gradient step is one solve per group whatever the wrapper.
-    workers : int or None
-        Processes sharing the columns' free blocks (each factors and solves
-        its group's; the conjugate gradients sum their parts); None uses
-        every core when the problem is large enough
-        (:func:`~bbweights.solvers.parallel.column_workers`), 1 works in this
-        process only.
-    gap_bound : bool
-        Spare the duality gap's solves with ``H`` (one per column) at steps
-        where a lower bound of the gap, from the last solves, already exceeds
-        ``gap_tol``.
+    options : SimplexQPOptions or None
+        None means the defaults.
+    offset : float or (m,) float
+        Constant added to each column's objective (the energy of the fixed
+        values); the stopping test's gap is relative to the total
+        ``|sum_j objective_j + offset_j|``.
     support : (n, m) bool or None
         The entries that may be non-zero; the others are held at zero (``X``
         is then the best point with that support, e.g. at most a few
@@ -453,21 +522,36 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     QPResult
         ``x (n, m)`` with ``x >= 0`` and rows summing to one exactly (the last
         rounding is removed by dividing by the row sums), zero outside
-        ``support``; ``iterations`` holds the active-set iteration count in
-        every column.
+        ``support``. The columns step together: ``total_iterations`` and
+        ``total_cg_iterations`` are the run's, ``total_duality_gap`` the
+        certified gap of the total energy (the stopping test); per column,
+        ``iterations`` is the step after which its zero set no longer
+        changed, ``cg_iterations`` the conjugate-gradient iterations up to
+        that step, ``duality_gap`` its share of the total's certificate
+        relative to its own energy. ``status`` CYCLED where the zero sets
+        cycled, MAX_ITERATIONS at the cap, NUMERICAL_ERROR at a fixed point
+        short of the KKT test.
 
     Raises
     ------
     InputError
-        A ``support`` of the wrong shape, or with a row that allows no entry.
+        Options that are not :class:`SimplexQPOptions`, an ``offset`` of the
+        wrong size, a ``support`` of the wrong shape, or with a row that
+        allows no entry.
     """
     t0 = time.perf_counter()
+    o = SimplexQPOptions() if options is None else options
+    if not isinstance(o, SimplexQPOptions):
+        raise InputError(f"options: {type(o).__name__} do not apply to the coupled partition-of-unity solve; "
+                         "use SimplexQPOptions")
     H = sp.csr_matrix(H)
     F = np.asarray(F, dtype=float)
     n, m = F.shape
+    if np.size(offset) not in (1, m):
+        raise InputError(f"offset must be a float or have {m} entries, got {np.size(offset)}")
+    offsets = np.broadcast_to(np.asarray(offset, dtype=float).reshape(-1), (m,))
+    total_offset = float(offsets.sum())
     if support is not None:
-        from ..errors import InputError
-
         support = np.asarray(support, dtype=bool)
         if support.shape != (n, m):
             raise InputError(f"support must have shape {(n, m)}, got {support.shape}")
@@ -475,9 +559,13 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
             raise InputError(f"support: row {int(np.flatnonzero(~support.any(axis=1))[0])} allows no entry, so it "
                              "cannot sum to one")
     d = H.diagonal()
-    H_factor = factorize(H, backend=linear_solver)  # for the starting point and the duality gap
+    predicted = _check_memory(H, m, None, o.linear_solver, None)
+    if progress is not None:
+        progress(0, o.max_iter, f"active-set steps at most: none yet, factoring the {n:,}-row matrix")
+    # For the starting point and the duality gap (in the order of the memory check's analysis, if made).
+    H_factor = factorize(H, backend=o.linear_solver, order=None if predicted is None else predicted.order)
     principal = PrincipalBlocks(H, H_factor.rank())
-    workers = column_workers(workers, m, H.nnz * m)
+    workers = column_workers(o.workers, m, H.nnz * m)
     if x0 is None:
         X0 = H_factor.solve(-F)
         X0 = np.clip(X0, 0, None)
@@ -489,46 +577,33 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     fixed = X0 <= 0
     # Every row needs a free entry: keep the largest one (within the support).
     fixed[np.arange(n), np.argmax(X0 if support is None else np.where(support, X0, -np.inf), axis=1)] = False
+    _check_memory(H, m, (~fixed).sum(axis=0), o.linear_solver, predicted)
     # The columns' free blocks, split over the cores (workers forked once, stopped at the end).
-    with _SplitBlocks(principal, H_factor, _column_groups((~fixed).sum(axis=0), workers), linear_solver,
+    with _SplitBlocks(principal, H_factor, _column_groups((~fixed).sum(axis=0), workers), o.linear_solver,
                       n) as blocks:
         lam = np.zeros(n)
-        nfac = 0
-        seen, loose_seen = set(), set()
-        converged = False
+        nfac = 1  # H's
         X = X0
-        gap = np.inf
-        tight = False  # inner solves to cg_rtol only, once the sets met a fixed point through a loose one
-        cg = 0
-        probe = None  # the last gap's solves, for lower bounds of the gaps that follow
-        exact = True  # whether gap is certified (or a lower bound)
-
-        def certified(partial, delta):
-            nonlocal probe
-            probe = GapProbe(delta, blocks.inverse(delta), it)
-            return max(partial + 0.5 * probe.energy, 0.0)
-        for it in range(1, max_iter + 1):
+        stop = ActiveSetStop(o.max_iter, o.gap_tol, o.gap_bound, o.cg_rtol, o.cg_rtol_loose, o.cg_rtol_gap,
+                             probe_steps=GAP_PROBE_STEPS)
+        settled = np.ones(m, dtype=np.int64)  # the step after which each column's zero set stays as it is
+        cg_steps = []  # conjugate-gradient iterations of each step
+        for it in range(1, o.max_iter + 1):
             free = ~fixed
             nfac += blocks.factor(free)
             # Inexact Newton: far from the optimum the inner solve need not be tight (the gap is
             # certified on whatever iterate it returns); tighten it as the gap closes.
-            rtol = cg_rtol if tight else float(np.clip(cg_rtol_gap * gap, cg_rtol, cg_rtol_loose))
+            rtol = stop.inner_rtol()
             lam, X, k = _schur_solve(blocks, F, X, lam, rtol, 10 * n)
-            cg += k
+            cg_steps.append(k)
             # The gap's solves with H are spared while a lower bound of the gap, from the last solves,
             # already exceeds the tolerance (as in BoxQP); the bound then sets the next inner tolerance.
             _, primal, partial, delta, G = coupled_gap_terms(H, F, X, lam, support)
-            scale = max(abs(primal + offset), np.finfo(float).tiny)
-            exact = not gap_bound or probe is None or it - probe.step >= GAP_PROBE_STEPS
-            if not exact:
-                lower = partial + 0.5 * probe.bound(delta)
-                exact = lower <= gap_tol * scale
-            gap = (certified(partial, delta) if exact else lower) / scale
-            if gap <= gap_tol:
-                converged = True
+            scale = max(abs(primal + total_offset), np.finfo(float).tiny)
+            if stop.gap_met(it, partial, delta, scale, blocks.inverse):
                 break
             G /= d[:, None]
-            new_fixed = (free & (X < tol_x)) | (fixed & (G > -tol_x))  # within tol of 0 is at 0 (see BoxQP)
+            new_fixed = (free & (X < o.tol_x)) | (fixed & (G > -o.tol_x))  # within tol of 0 is at 0 (see BoxQP)
             if support is not None:
                 new_fixed |= ~support
             # A row may not lose all its free entries; keep the one whose multiplier is most negative.
@@ -540,37 +615,32 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
                     pick = np.where(support[rows], pick, np.inf)
                 new_fixed[rows, np.argmin(pick, axis=1)] = False
             if progress is not None:
-                progress(it, max_iter, f"{int((new_fixed != fixed).sum())} changes")
-            if np.array_equal(new_fixed, fixed):
-                if rtol > cg_rtol:  # a fixed point seen through a loose solve: confirm it with a tight one
-                    tight = True
-                    continue
-                converged = True
+                progress(it, o.max_iter, f"active-set steps at most: {int((new_fixed != fixed).sum()):,} weight "
+                                         "entries moved between zero and free")
+            changed = (new_fixed != fixed).any(axis=0)
+            if stop.sets_met(it, np.packbits(new_fixed).tobytes(), np.array_equal(new_fixed, fixed),
+                             loose=rtol > o.cg_rtol):
+                settled[changed] = it  # a cycle or the cap: these columns were still changing
                 break
-            # A set met again after tight inner solves is a cycle; after loose ones it may be progress, but
-            # a repeat among them calls for tight solves from then on.
-            key = np.packbits(new_fixed).tobytes()
-            if rtol <= cg_rtol:
-                if key in seen:
-                    break
-                seen.add(key)
-            elif key in seen or key in loose_seen:
-                tight = True
-            else:
-                loose_seen.add(key)
+            settled[changed] = it + 1
             fixed = new_fixed
-        if not exact:  # report a certified gap, not the bound
-            gap = certified(partial, delta) / scale
+        gap = stop.gap
+        shares = _gap_shares(H, F, X, lam, delta, stop.probe.energies, support)
     violation = float(max(np.max(-X, initial=0.0), np.abs(X.sum(axis=1) - 1).max(initial=0.0)))
     X = _onto_simplex(X, support)
     hi = np.inf if support is None else np.where(support, np.inf, 0.0)
     kkt = box_kkt_residual(H, F, X, 0.0, hi, multiplier_offset=np.repeat(lam[:, None], m, axis=1))
-    ok = converged and (gap <= gap_tol or bool(np.all(kkt <= kkt_tol)))
-    status = QPStatus.SOLVED if ok else QPStatus.MAX_ITERATIONS
+    ok = stop.reason.converged and (gap <= o.gap_tol or bool(np.all(kkt <= o.kkt_tol)))
+    status = QPStatus.SOLVED if ok else stop.reason.status
     message = ("the optimality test holds" if ok else
-               f"stopped after {it} active-set iterations (relative duality gap {gap:.3g}, KKT residual "
-               f"{kkt.max():.3g}{', the active set cycled' if not converged and it < max_iter else ''})")
+               f"stopped after {it} active-set iterations: {stop.reason.value} (relative duality gap {gap:.3g}, "
+               f"tolerance {o.gap_tol:.3g}; KKT residual {kkt.max():.3g})")
+    objective = quadratic_objective(H, F, X)
+    cg_until = np.cumsum([0] + cg_steps)
     return QPResult(x=X, status=status, message=message, solver="pdas-simplex",
-                    iterations=np.full(m, it), factorizations=nfac, objective=quadratic_objective(H, F, X),
+                    iterations=settled, factorizations=nfac, objective=objective,
                     max_violation=violation, kkt_residual=kkt, seconds=time.perf_counter() - t0,
-                    fallbacks=np.zeros(m, bool), duality_gap=np.full(m, gap), cg_iterations=np.full(m, cg))
+                    fallbacks=np.zeros(m, bool),
+                    duality_gap=shares / np.maximum(np.abs(objective + offsets), np.finfo(float).tiny),
+                    cg_iterations=cg_until[settled], total_iterations=it, total_cg_iterations=int(cg_until[-1]),
+                    total_duality_gap=gap)
