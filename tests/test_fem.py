@@ -427,11 +427,11 @@ def test_bad_mass_kind():
             mass_matrix(V, T, kind)
 
 
-@pytest.mark.parametrize("k", [0, 4, -1, 2.0, True, "2"])
-def test_bad_k(k):
+@pytest.mark.parametrize("order", [0, 4, -1, 2.0, True, "2"])
+def test_bad_order(order):
     V, T = SMALL["tri2d"]
-    with pytest.raises(InputError, match="k must be 1, 2 or 3"):
-        k_harmonic_energy(V, T, k)
+    with pytest.raises(InputError, match="order must be 1, 2 or 3"):
+        k_harmonic_energy(V, T, order)
 
 
 def test_bad_precomputed_operators():

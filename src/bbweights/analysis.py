@@ -81,10 +81,10 @@ def _columns(W) -> np.ndarray:
     return W[:, None] if W.ndim == 1 else W
 
 
-def energy(V: np.ndarray, T: np.ndarray, W: np.ndarray, k: int = 2) -> np.ndarray:
-    """The k-harmonic energy ``1/2 w_j' Q_k w_j`` of each weight column.
+def energy(V: np.ndarray, T: np.ndarray, W: np.ndarray, order: int = 2) -> np.ndarray:
+    """The k-harmonic energy ``1/2 w_j' Q w_j`` of order ``order`` of each weight column.
 
-    ``Q_k`` is :func:`bbweights.fem.k_harmonic_energy` (``Q_2 = L M^-1 L``,
+    ``Q`` is :func:`bbweights.fem.k_harmonic_energy` (``Q_2 = L M^-1 L``,
     the Laplacian energy bounded biharmonic weights minimise per handle).
 
     Parameters
@@ -95,8 +95,8 @@ def energy(V: np.ndarray, T: np.ndarray, W: np.ndarray, k: int = 2) -> np.ndarra
         Triangles or tetrahedra.
     W : (n, m) float
         Weights, one column per handle.
-    k : {1, 2, 3}
-        Energy order.
+    order : {1, 2, 3}
+        Energy order (1 harmonic, 2 biharmonic, 3 triharmonic).
 
     Returns
     -------
@@ -106,13 +106,13 @@ def energy(V: np.ndarray, T: np.ndarray, W: np.ndarray, k: int = 2) -> np.ndarra
     --------
     >>> V = np.array([[0., 0], [1, 0], [1, 1], [0, 1]])
     >>> T = np.array([[0, 1, 2], [0, 2, 3]])
-    >>> energy(V, T, V[:, :1], k=1).round(12).tolist()   # Dirichlet energy of x on the unit square
+    >>> energy(V, T, V[:, :1], order=1).round(12).tolist()   # Dirichlet energy of x on the unit square
     [0.5]
     """
     from .fem import k_harmonic_energy
 
     W = _columns(W)
-    Q = k_harmonic_energy(V, T, k=k)
+    Q = k_harmonic_energy(V, T, order=order)
     return 0.5 * np.einsum("ij,ij->j", W, Q @ W)
 
 
@@ -480,7 +480,7 @@ class WeightProperties:
     ----------
     energy : float
         ``sum_j 1/2 w_j' Q_2 w_j`` of the final (normalised) weights
-        (:func:`energy` with k = 2).
+        (:func:`energy` of order 2).
     handle_gradient_ratio : float
         The median of :func:`handle_gradient_ratio` over the handles it
         tests (:func:`cusp_sites`; NaN when there are none, e.g. a cage):
@@ -608,7 +608,7 @@ def weight_properties(V: np.ndarray, T: np.ndarray, W: np.ndarray, rig: Rig, con
     if len(rig.bones):
         notes["linear_precision_error"] = "undefined for bones (a bone has no single position)"
     return WeightProperties(
-        energy=float(energy(V, T, W, k=2).sum()),
+        energy=float(energy(V, T, W, order=2).sum()),
         handle_gradient_ratio=ratio_med,
         smooth_at_handles=bool(ratio_med <= SMOOTH_RATIO) if ratio.size else None,
         min_weight=float(W.min()),
@@ -665,9 +665,9 @@ class Comparison:
         return out
 
 
-def compare_methods(mesh, rig, methods=None, *, remesh: bool = False, max_area: float | None = None,
-                    switches: str = "pq2Y", samples_per_bone: int = 10, domain: str = "auto", resolution=None,
-                    tol: float = EXTREMUM_TOL, stage=None, progress=None) -> Comparison:
+def compare_methods(mesh, rig, methods=None, *, meshing=None, tol: float = EXTREMUM_TOL, stage=None, progress=None,
+                    remesh: bool | None = None, max_area: float | None = None, switches: str | None = None,
+                    samples_per_bone: int | None = None, domain: str | None = None, resolution=None) -> Comparison:
     """Run several weight methods on one shape, meshed once, and measure each one's weights.
 
     The domain is prepared once (:func:`bbweights.pipeline.load_domain`) and
@@ -687,14 +687,16 @@ def compare_methods(mesh, rig, methods=None, *, remesh: bool = False, max_area: 
         method that supports the rig's handle kinds; the others, and any
         that raise an InputError on this shape, are listed in ``skipped``
         with the reason.
-    remesh, max_area, switches, samples_per_bone, domain, resolution
-        Domain preparation, as for ``compute_weights``.
+    meshing : MeshingOptions, dict or None
+        Domain preparation, as for ``compute_weights`` (not with a Domain).
     tol : float
         Margin for counting spurious extrema (see :func:`weight_properties`).
     stage : callable(str) or None
         Called with a short description as each step starts.
     progress : callable(done, total, message) or None
         The solvers' progress.
+    remesh, max_area, switches, samples_per_bone, domain, resolution
+        The meshing options as keywords instead, as for ``compute_weights``.
 
     Returns
     -------
@@ -706,7 +708,9 @@ def compare_methods(mesh, rig, methods=None, *, remesh: bool = False, max_area: 
         A method named in ``methods`` that does not support the rig's handles
         (before any work).
     InputError, MeshError, FormatError, ConvergenceError
-        As ``compute_weights``; an unknown or repeated method name, an empty list.
+        As ``compute_weights`` (which refuses a missing rig, a rig given twice
+        and meshing options with a Domain in the same words); an unknown or
+        repeated method name, an empty list.
 
     Examples
     --------
@@ -719,22 +723,14 @@ def compare_methods(mesh, rig, methods=None, *, remesh: bool = False, max_area: 
     >>> c.properties["harmonic"].spurious_extrema
     0
     """
-    from .domain import Domain
     from .errors import InputError, RigError
     from .methods import get_method, method_names
-    from .pipeline import compute_weights, domain_conditions, load_domain
-    from .rig import Rig
+    from .pipeline import _domain_of, _given_rig, _meshing_of, compute_weights, domain_conditions
 
-    if rig is not None and not isinstance(rig, Rig):
-        rig = Rig.from_file(rig)
-    if isinstance(mesh, Domain):
-        if mesh.rig is not None and rig is not None:
-            raise InputError("rig: the Domain already carries its rig; pass rig=None")
-        if mesh.rig is None and rig is None:
-            raise InputError("rig: the Domain has no rig, so one must be given")
-    elif rig is None:
-        raise InputError("rig: a rig (Rig or .tgf file) is needed unless mesh is a Domain that carries one")
-    check_rig = rig if rig is not None else mesh.rig
+    meshing = _meshing_of(meshing, remesh=remesh, max_area=max_area, switches=switches,
+                          samples_per_bone=samples_per_bone, domain=domain, resolution=resolution)
+    # The same refusals, in the same words, as compute_weights (a Domain takes no meshing options).
+    rig, check_rig = _given_rig(mesh, rig, meshing)
     skipped = {}
     if methods is None:
         names = []
@@ -753,14 +749,7 @@ def compare_methods(mesh, rig, methods=None, *, remesh: bool = False, max_area: 
             raise InputError(f"methods: each method once, got {names}")
         for name in names:
             get_method(name).check(check_rig)
-    if not isinstance(mesh, Domain):
-        dom = load_domain(mesh, rig, remesh=remesh, max_area=max_area, switches=switches,
-                          samples_per_bone=samples_per_bone, domain=domain, resolution=resolution, stage=stage)
-    elif rig is not None:
-        dom = mesh.with_rig(rig)
-    else:
-        dom = mesh
-    domain = dom
+    domain = _domain_of(mesh, rig, meshing, stage)
     # Handles off the mesh are everyone's problem: find them once, before any method runs. (Each run
     # builds the same conditions again and warns about partly embedded bones itself.)
     with warnings.catch_warnings():

@@ -6,10 +6,11 @@ not) and ``T (t, 3)`` triangles or ``T (t, 4)`` tetrahedra.
 
 Sign conventions are libigl's: the cotangent Laplacian ``L`` is symmetric,
 negative semi-definite, with rows summing to zero (``L = -K`` where ``K`` is
-the P1 stiffness matrix); the k-harmonic energy ``Q_k`` is positive
-semi-definite: ``x.T @ Q_k @ x`` is the discrete energy that harmonic
-(k = 1, Dirichlet ``int |grad x|^2``), biharmonic (k = 2, ``int (Delta x)^2``)
-and triharmonic (k = 3, ``int |grad Delta x|^2``) weights minimise.
+the P1 stiffness matrix); the k-harmonic energy ``Q`` is positive
+semi-definite: ``x.T @ Q @ x`` is the discrete energy that harmonic
+(order 1, Dirichlet ``int |grad x|^2``), biharmonic (order 2,
+``int (Delta x)^2``) and triharmonic (order 3, ``int |grad Delta x|^2``)
+weights minimise.
 
 Every operator treats an element and its mirror image alike (unsigned areas
 and volumes), so inverted elements are no error here; elements whose area or
@@ -373,29 +374,29 @@ def _as_square(A, name: str, n: int | None) -> sp.csc_matrix:
     return A
 
 
-def k_harmonic_energy(V: np.ndarray | None, T: np.ndarray | None, k: int = 2,
+def k_harmonic_energy(V: np.ndarray | None, T: np.ndarray | None, order: int = 2,
                       L: sp.spmatrix | None = None, M: sp.spmatrix | None = None) -> sp.csc_matrix:
-    """Quadratic form ``Q_k (n, n)`` of the discrete k-harmonic energy ``x.T @ Q_k @ x``.
+    """Quadratic form ``Q (n, n)`` of the discrete k-harmonic energy ``x.T @ Q @ x`` of order ``order``.
 
     ``Q_1 = -L`` (Dirichlet energy), ``Q_2 = L M^-1 L`` (biharmonic, Laplacian
     energy) and ``Q_3 = -L M^-1 L M^-1 L``; in general
-    ``Q_k = (-L M^-1)^(k-1) (-L)``, the operator libigl's ``harmonic`` and
+    ``Q_order = (-L M^-1)^(order-1) (-L)``, the operator libigl's ``harmonic`` and
     ``bbw`` minimise (``igl.harmonic_integrated_from_laplacian_and_mass``).
     The result is symmetrised exactly, ``(Q + Q.T) / 2``.
 
     Parameters
     ----------
     V : (n, d) float or None
-        Vertex positions; may be None when ``L`` (and for k > 1 ``M``) are given.
+        Vertex positions; may be None when ``L`` (and for order > 1 ``M``) are given.
     T : (t, 3) or (t, 4) int or None
         Elements; may be None under the same condition.
-    k : {1, 2, 3}
-        Order of the energy.
+    order : {1, 2, 3}
+        Order of the energy (1 harmonic, 2 biharmonic, 3 triharmonic).
     L : (n, n) sparse or None
         Precomputed cotangent Laplacian; None means ``cotangent_laplacian(V, T)``.
     M : (n, n) sparse diagonal or None
         Precomputed lumped mass matrix (only its diagonal is used; unused for
-        k = 1); None means ``mass_matrix(V, T, "default")``.
+        order 1); None means ``mass_matrix(V, T, "default")``.
 
     Returns
     -------
@@ -406,7 +407,7 @@ def k_harmonic_energy(V: np.ndarray | None, T: np.ndarray | None, k: int = 2,
     Raises
     ------
     InputError
-        ``k`` not 1, 2 or 3; ``L`` or ``M`` of the wrong shape, non-finite,
+        ``order`` not 1, 2 or 3; ``L`` or ``M`` of the wrong shape, non-finite,
         ``M`` not diagonal or with a non-positive mass at a vertex that ``L``
         couples to others.
     MeshError
@@ -421,14 +422,14 @@ def k_harmonic_energy(V: np.ndarray | None, T: np.ndarray | None, k: int = 2,
     --------
     >>> V = [[0., 0.], [1., 0.], [1., 1.], [0., 1.]]
     >>> T = [[0, 1, 2], [0, 2, 3]]
-    >>> Q = k_harmonic_energy(V, T, k=2)
+    >>> Q = k_harmonic_energy(V, T, order=2)
     >>> bool(abs(Q @ [1., 1., 1., 1.]).max() < 1e-12), bool((abs(Q - Q.T)).max() == 0)
     (True, True)
     """
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k not in (1, 2, 3):
-        raise InputError(f"k must be 1, 2 or 3 (harmonic, biharmonic, triharmonic), got {k!r}")
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order not in (1, 2, 3):
+        raise InputError(f"order must be 1, 2 or 3 (harmonic, biharmonic, triharmonic), got {order!r}")
     n = None
-    if L is None or (k > 1 and M is None):
+    if L is None or (order > 1 and M is None):
         V, T = _validate_mesh(V, T)
         n = len(V)
     if L is None:
@@ -437,7 +438,7 @@ def k_harmonic_energy(V: np.ndarray | None, T: np.ndarray | None, k: int = 2,
         L = _as_square(L, "L", n)
         n = L.shape[0]
     negL = -L
-    if k == 1:
+    if order == 1:
         return sp.csc_matrix(negL)
     if M is None:
         M = mass_matrix(V, T, "default")
@@ -460,7 +461,7 @@ def k_harmonic_energy(V: np.ndarray | None, T: np.ndarray | None, k: int = 2,
     inv_mass[coupled] = 1.0 / mass[coupled]
     Mi = sp.diags(inv_mass, format="csc")
     Q = negL
-    for _ in range(k - 1):
+    for _ in range(order - 1):
         Q = Q @ Mi @ negL
     Q = 0.5 * (Q + Q.T)
     return sp.csc_matrix(Q)
@@ -499,6 +500,6 @@ class FEMOperators:
         """Number of vertices."""
         return self.L.shape[0]
 
-    def energy(self, k: int = 2) -> sp.csc_matrix:
-        """``Q_k (n, n)``, see :func:`k_harmonic_energy`."""
-        return k_harmonic_energy(None, None, k=k, L=self.L, M=self.M)
+    def energy(self, order: int = 2) -> sp.csc_matrix:
+        """``Q (n, n)`` of order ``order``, see :func:`k_harmonic_energy`."""
+        return k_harmonic_energy(None, None, order=order, L=self.L, M=self.M)

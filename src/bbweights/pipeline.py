@@ -13,12 +13,12 @@ from typing import Callable
 
 import numpy as np
 
-from .domain import Domain, prepare_domain
+from .domain import Domain, MeshingOptions, meshing_options, prepare_domain
 from .methods import MethodInput, WeightsResult, get_method
 from .methods.constraints import WeightConstraints
+from .methods.problem import renamed_order
+from .progress import Progress
 from .rig import BoundaryConditions, Rig, boundary_conditions
-
-Progress = Callable[[int, int, str], None]
 
 
 @dataclass(frozen=True)
@@ -88,12 +88,21 @@ class RigWeights:
         return self._all_columns(self.result.raw)
 
 
-def compute_weights(mesh, rig: Rig | str | Path | None = None, method: str = "bbw", *, k: int | None = None,
-                    partition_of_unity: bool = False, remesh: bool = False, max_area: float | None = None,
-                    switches: str = "pq2Y", samples_per_bone: int = 10, domain: str = "auto",
-                    resolution=None, solver: str = "pdas", options: dict | None = None, constraints=None,
-                    progress: Progress | None = None, stage: Callable[[str], None] | None = None) -> RigWeights:
+def compute_weights(mesh, rig: Rig | str | Path | None = None, method: str = "bbw", *,
+                    meshing: MeshingOptions | dict | None = None, order: int | None = None,
+                    partition_of_unity: bool = False, solver: str = "pdas", options: dict | None = None,
+                    constraints=None, progress: Progress | None = None, stage: Callable[[str], None] | None = None,
+                    remesh: bool | None = None, max_area: float | None = None, switches: str | None = None,
+                    samples_per_bone: int | None = None, domain: str | None = None, resolution=None,
+                    k: int | None = None) -> RigWeights:
     """Compute weights of ``rig`` on ``mesh`` with one of the methods.
+
+    Two kinds of options: how the mesh becomes the domain (``meshing``, a
+    :class:`~bbweights.domain.MeshingOptions`) and how the method solves on
+    it (``order``, ``partition_of_unity``, ``solver``, ``options``,
+    ``constraints``). The meshing options but ``max_volume`` may also be
+    given as keywords of the same names (``domain="volume"``), but not both
+    ways in one call.
 
     Parameters
     ----------
@@ -104,35 +113,25 @@ def compute_weights(mesh, rig: Rig | str | Path | None = None, method: str = "bb
         is clean, else one carved by winding numbers), or the surface itself
         (``domain``). A :class:`~bbweights.domain.Domain` (from
         :func:`prepare_domain`, or an earlier result's ``.domain``) is used as
-        it is, so several methods can share one meshing; ``remesh``,
-        ``max_area``, ``switches``, ``samples_per_bone``, ``domain`` and
-        ``resolution`` then do not apply (InputError if given).
+        it is, so several methods can share one meshing; meshing options
+        other than the defaults then do not apply (InputError).
     rig : Rig, str, Path or None
         The handles, or a ``.tgf`` file. None only with a Domain that carries
         its rig (a Domain with a rig takes no second one).
     method : str
         A registered method (:func:`bbweights.methods.method_names`), e.g.
         "bbw", "harmonic", "biharmonic".
-    k : int or None
-        Energy order for methods that take one ("bbw": 2 or 3); None: the
-        method's default.
+    meshing : MeshingOptions, dict or None
+        How a mesh becomes the domain (a dict: some fields of
+        :class:`~bbweights.domain.MeshingOptions`, e.g. ``{"domain":
+        "volume", "resolution": 0.02}``); None: the meshing keywords below,
+        or the defaults.
+    order : int or None
+        Energy order for methods that take one ("bbw", "monotonic": 2
+        biharmonic or 3 triharmonic); None: the method's default.
     partition_of_unity : bool
         For methods that take it ("bbw"): solve the coupled problem with
         ``sum_j w_j = 1`` as a constraint.
-    remesh : bool
-        Re-triangulate a given 2-D mesh around the handles (keeping its
-        vertices) instead of requiring them to lie on it.
-    max_area : float or None
-        Largest triangle area when remeshing.
-    switches : str
-        TetGen switches for a surface.
-    samples_per_bone : int
-        Samples embedded along each bone of a surface (at least).
-    domain : {"auto", "tetgen", "volume", "surface"}
-        What a 3-D triangle surface becomes (:func:`bbweights.domain.prepare_domain`).
-    resolution : float, int or None
-        3-D surfaces: the volume's size, an edge length relative to the
-        diagonal or a budget of vertices (:func:`bbweights.domain.prepare_domain`).
     solver : str
         QP backend for methods that solve a QP ("pdas", "clarabel", "osqp").
     options : dict or None
@@ -143,9 +142,19 @@ def compute_weights(mesh, rig: Rig | str | Path | None = None, method: str = "bb
         vertex indices are the mesh's own, so the domain must keep the mesh's
         vertices (not a carved volume or a surface with pieces left out).
     progress : callable(done, total, message) or None
-        Reports the solve's progress.
+        Reports the solve's progress (the contract: :mod:`bbweights.progress`).
     stage : callable(str) or None
         Called with a short description as each stage starts.
+    remesh, max_area, switches, samples_per_bone, domain, resolution
+        The same fields of :class:`~bbweights.domain.MeshingOptions` as
+        keywords (None: not given), instead of ``meshing``: ``remesh``
+        re-triangulates a 2-D mesh around the handles (triangles of at most
+        ``max_area``); ``domain`` is what a 3-D triangle surface becomes and
+        ``resolution`` the size of its volume; ``switches`` and
+        ``samples_per_bone`` are TetGen's.
+    k : int or None
+        Deprecated: the old name of ``order`` (a DeprecationWarning; it goes
+        in the next release).
 
     Returns
     -------
@@ -157,7 +166,12 @@ def compute_weights(mesh, rig: Rig | str | Path | None = None, method: str = "bb
         See the stages' functions (InfeasibleError names the constraint family
         that cannot hold); InputError also for a missing rig, a rig given
         twice (a Domain with a rig and ``rig``), meshing options with a
-        Domain, and constraints on a domain that does not keep the mesh's vertices.
+        Domain, meshing options given both in ``meshing`` and as keywords, a
+        solver option in ``meshing`` or a meshing option in ``options``, and
+        constraints on a domain that does not keep the mesh's vertices.
+    ResourceError
+        Before meshing or solving, where the stage's estimated memory exceeds
+        what is available (:mod:`bbweights.resources`).
     """
     from .errors import InputError
 
@@ -167,30 +181,14 @@ def compute_weights(mesh, rig: Rig | str | Path | None = None, method: str = "bb
     say = stage or (lambda s: None)
     timings = {}
     t = time.perf_counter()
-    if isinstance(mesh, Domain):
-        if mesh.rig is not None and rig is not None:
-            raise InputError("rig: the Domain already carries its rig (the one it was meshed with); "
-                             "pass rig=None")
-        if rig is None and mesh.rig is None:
-            raise InputError("rig: the Domain has no rig, so one must be given")
-    elif rig is None:
-        raise InputError("rig: a rig (Rig or .tgf file) is needed unless mesh is a Domain that carries one")
-    if rig is not None and not isinstance(rig, Rig):
-        rig = Rig.from_file(rig)
-    if isinstance(mesh, Domain):
-        given = [name for name, value, default in (
-            ("remesh", remesh, False), ("max_area", max_area, None), ("switches", switches, "pq2Y"),
-            ("samples_per_bone", samples_per_bone, 10), ("domain", domain, "auto"),
-            ("resolution", resolution, None)) if value != default]
-        if given:
-            raise InputError(f"{', '.join(given)}: meshing options do not apply to a Domain, which is used as it is")
-        dom = mesh if rig is None else mesh.with_rig(rig)
-        spec.check(dom.rig, k, partition_of_unity, solver, options, constraints)
-    else:
-        # Refuse what the method cannot do before reading or meshing anything.
-        spec.check(rig, k, partition_of_unity, solver, options, constraints)
-        dom = load_domain(mesh, rig, remesh=remesh, max_area=max_area, switches=switches,
-                          samples_per_bone=samples_per_bone, domain=domain, resolution=resolution, stage=stage)
+    order = renamed_order(order, k, "compute_weights")
+    meshing = _meshing_of(meshing, remesh=remesh, max_area=max_area, switches=switches,
+                          samples_per_bone=samples_per_bone, domain=domain, resolution=resolution)
+    _check_method_options(spec, options)
+    rig, for_rig = _given_rig(mesh, rig, meshing)
+    # Refuse what the method cannot do before reading or meshing anything.
+    spec.check(for_rig, order, partition_of_unity, solver, options, constraints)
+    dom = _domain_of(mesh, rig, meshing, stage)
     if constraints is not None and dom.transfer is not None:
         raise InputError(f"constraints: they name the mesh's vertices, but this domain ({dom.source}) does not keep "
                          "them; use a domain that does (a clean closed surface with domain='tetgen', or a "
@@ -207,14 +205,118 @@ def compute_weights(mesh, rig: Rig | str | Path | None = None, method: str = "bb
     timings["conditions"] = time.perf_counter() - t
     t = time.perf_counter()
     solve_rig = dom.rig if solved is None else solved
-    inp = MethodInput(dom.vertices, dom.elements, solve_rig, conditions, k=k,
+    inp = MethodInput(dom.vertices, dom.elements, solve_rig, conditions, order=order,
                       partition_of_unity=partition_of_unity, solver=solver, options=dict(options or {}),
                       progress=progress, constraints=constraints)
+    _check_solve_memory(method, dom, solve_rig.n_handles)
     say(f"solving {method} for {solve_rig.n_handles} handles on {len(dom.vertices):,} vertices")
     result: WeightsResult = spec.run(inp)
     timings["solve"] = time.perf_counter() - t
     return RigWeights(domain=dom, rig=dom.rig, conditions=conditions, result=result, timings=timings,
                       columns=columns, solved=solved)
+
+
+#: The arguments of :func:`compute_weights` that are about solving, not meshing (``k``: ``order``'s old name).
+SOLVER_ARGUMENTS = ("order", "k", "partition_of_unity", "solver", "options", "constraints")
+
+
+def _meshing_of(meshing, **given) -> MeshingOptions:
+    """The meshing options of a call (:func:`~bbweights.domain.meshing_options`), refusing solver arguments in them.
+
+    Shared by :func:`compute_weights` and :func:`bbweights.analysis.compare_methods`.
+
+    Raises
+    ------
+    InputError
+        A solver argument (:data:`SOLVER_ARGUMENTS`) among a dict's keys, naming it; as
+        :func:`~bbweights.domain.meshing_options`.
+    """
+    from .errors import InputError
+
+    if isinstance(meshing, dict):
+        wrong = [name for name in meshing if name in SOLVER_ARGUMENTS]
+        if wrong:
+            what = "is a solver argument, not a meshing option" if len(wrong) == 1 else \
+                "are solver arguments, not meshing options"
+            raise InputError(f"meshing: {', '.join(map(repr, wrong))} {what} (meshing takes: "
+                             f"{', '.join(MeshingOptions.names())})")
+    return meshing_options(meshing, **given)
+
+
+def _check_method_options(spec, options: dict | None) -> None:
+    """Refuse (InputError, naming it) a meshing option or a solver argument among a method's ``options``."""
+    from .errors import InputError
+
+    for name in options or {}:
+        if name in spec.options:
+            continue
+        if name in MeshingOptions.names():
+            raise InputError(f"options: {name!r} is a meshing option, not an option of method {spec.name!r}: "
+                             f"give it in meshing=MeshingOptions({name}=...)")
+        if name in SOLVER_ARGUMENTS:
+            raise InputError(f"options: {name!r} is an argument of compute_weights itself, not an option of "
+                             f"method {spec.name!r}: give it as {name}=...")
+
+
+def _given_rig(mesh, rig, meshing: MeshingOptions) -> tuple[Rig | None, Rig]:
+    """Refuse a missing rig, a rig given twice and meshing options with a Domain; read a rig file.
+
+    Shared by :func:`compute_weights` and :func:`bbweights.analysis.compare_methods`, so that both
+    refuse the same things in the same words.
+
+    Returns
+    -------
+    rig : Rig or None
+        ``rig``, read if it was a file; None when the Domain carries the rig.
+    for_rig : Rig
+        The rig the weights are for: ``rig``, or the Domain's.
+
+    Raises
+    ------
+    InputError
+        No rig at all, a Domain with a rig and ``rig`` too, a meshing option other than its
+        default with a Domain.
+    RigError, FormatError
+        As :meth:`Rig.from_file`.
+    """
+    from .errors import InputError
+
+    if isinstance(mesh, Domain):
+        if mesh.rig is not None and rig is not None:
+            raise InputError("rig: the Domain already carries its rig (the one it was meshed with); "
+                             "pass rig=None")
+        if rig is None and mesh.rig is None:
+            raise InputError("rig: the Domain has no rig, so one must be given")
+        given = meshing.changed()
+        if given:
+            raise InputError(f"{', '.join(given)}: meshing options do not apply to a Domain, which is used as it is")
+    elif rig is None:
+        raise InputError("rig: a rig (Rig or .tgf file) is needed unless mesh is a Domain that carries one")
+    if rig is not None and not isinstance(rig, Rig):
+        rig = Rig.from_file(rig)
+    return rig, (rig if rig is not None else mesh.rig)
+
+
+def _domain_of(mesh, rig: Rig | None, meshing: MeshingOptions, stage: Callable[[str], None] | None) -> Domain:
+    """The domain of ``mesh`` (checked by :func:`_given_rig`): a Domain as it is (with ``rig`` if given), else meshed."""
+    if isinstance(mesh, Domain):
+        return mesh if rig is None else mesh.with_rig(rig)
+    return load_domain(mesh, rig, meshing=meshing, stage=stage)
+
+
+def _check_solve_memory(method: str, domain: Domain, handles: int) -> None:
+    """Refuse (ResourceError) a solve whose matrices and weights alone would not fit in memory.
+
+    A floor (:func:`bbweights.resources.assembly_memory`); the solvers check their factorizations
+    themselves, from a symbolic analysis, before making them.
+    """
+    from .resources import assembly_memory, require_memory
+
+    n, elements = len(domain.vertices), domain.elements
+    require_memory(assembly_memory(n, len(elements), elements.shape[1], handles),
+                   f"the {method} solve for {handles} handles on {n:,} vertices ({len(elements):,} elements)",
+                   "use a coarser mesh (a larger --max-area in 2-D; a smaller --resolution or a TetGen volume "
+                   "bound, --tetgen's 'a', in 3-D)")
 
 
 def domain_conditions(domain: Domain) -> tuple[np.ndarray | None, Rig | None, BoundaryConditions]:
@@ -246,9 +348,9 @@ def domain_conditions(domain: Domain) -> tuple[np.ndarray | None, Rig | None, Bo
     return columns, solved, boundary_conditions(domain.vertices, rig, warn_partial=domain.source == "given")
 
 
-def load_domain(mesh, rig: Rig, *, remesh: bool = False, max_area: float | None = None,
-                switches: str = "pq2Y", samples_per_bone: int = 10, domain: str = "auto", resolution=None,
-                stage: Callable[[str], None] | None = None) -> Domain:
+def load_domain(mesh, rig: Rig, *, meshing: MeshingOptions | dict | None = None, remesh: bool | None = None,
+                max_area: float | None = None, switches: str | None = None, samples_per_bone: int | None = None,
+                domain: str | None = None, resolution=None, stage: Callable[[str], None] | None = None) -> Domain:
     """Read ``mesh`` if it is a file and make it the domain weights are computed on (the pipeline's first stage).
 
     Parameters
@@ -257,7 +359,7 @@ def load_domain(mesh, rig: Rig, *, remesh: bool = False, max_area: float | None 
         As for :func:`compute_weights`.
     rig : Rig
         The handles to embed.
-    remesh, max_area, switches, samples_per_bone, domain, resolution
+    meshing, remesh, max_area, switches, samples_per_bone, domain, resolution
         As for :func:`compute_weights`.
     stage : callable(str) or None
         Called with a short description as each step starts.
@@ -274,10 +376,11 @@ def load_domain(mesh, rig: Rig, *, remesh: bool = False, max_area: float | None 
     from .io import MeshData, read_mesh
 
     say = stage or (lambda s: None)
+    meshing = meshing_options(meshing, remesh=remesh, max_area=max_area, switches=switches,
+                              samples_per_bone=samples_per_bone, domain=domain, resolution=resolution)
     if not isinstance(mesh, MeshData):
         say(f"reading {mesh}")
         mesh = read_mesh(mesh)
-    if remesh:
+    if meshing.remesh:
         say("re-meshing with the handles embedded")
-    return prepare_domain(mesh, rig, remesh=remesh, max_area=max_area, switches=switches,
-                          samples_per_bone=samples_per_bone, domain=domain, resolution=resolution, stage=stage)
+    return prepare_domain(mesh, rig, meshing=meshing, stage=stage)

@@ -334,9 +334,9 @@ class Rebinding:
                                                        weight_type=weight_type)
 
 
-def rebind(asset, method: str = "bbw", influences: int = 4, exclude: str | None = None, domain: str = "auto",
-           resolution=None, samples_per_bone: int = 10, progress=None,
-           stage: Callable[[str], None] | None = None) -> Rebinding:
+def rebind(asset, method: str = "bbw", influences: int = 4, exclude: str | None = None, domain: str | None = None,
+           resolution=None, samples_per_bone: int | None = None, progress=None,
+           stage: Callable[[str], None] | None = None, *, meshing=None) -> Rebinding:
     """Compute new skin weights for every skinned primitive of a glTF asset (see the module docstring).
 
     Parameters
@@ -350,9 +350,13 @@ def rebind(asset, method: str = "bbw", influences: int = 4, exclude: str | None 
     exclude : str or None
         Joints whose name this regular expression matches get zero columns.
     domain, resolution, samples_per_bone
-        As for :func:`bbweights.pipeline.compute_weights`.
+        Meshing options, as for :func:`bbweights.pipeline.compute_weights`
+        (None: not given, the default).
     progress, stage
         Progress callbacks, as for :func:`bbweights.pipeline.compute_weights`.
+    meshing : MeshingOptions, dict or None
+        The meshing options as one object instead (:class:`~bbweights.domain.MeshingOptions`),
+        as for :func:`bbweights.pipeline.compute_weights`.
 
     Returns
     -------
@@ -379,7 +383,7 @@ def rebind(asset, method: str = "bbw", influences: int = 4, exclude: str | None 
     say(f"{len(ch.primitives)} skinned primitive(s), {len(ch.vertices):,} vertices, {len(ch.triangles):,} "
         f"triangles; {len(sk.joints)} joints, {sk.rig.n_handles} with segments "
         f"({len(sk.zero)} zero columns: {_reasons(sk.zero)})")
-    rw = compute_weights(MeshData(vertices=ch.vertices, triangles=ch.triangles), sk.rig, method,
+    rw = compute_weights(MeshData(vertices=ch.vertices, triangles=ch.triangles), sk.rig, method, meshing=meshing,
                          domain=domain, resolution=resolution, samples_per_bone=samples_per_bone,
                          progress=progress, stage=stage)
     timings.update(rw.timings)

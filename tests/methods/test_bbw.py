@@ -71,10 +71,20 @@ def test_warm_start_gives_the_same_weights_faster(character):
 
 def test_triharmonic_order(character):
     V, F, bcs = character
-    r = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, k=3)
-    assert r.info["k"] == 3 and r.raw.min() >= 0 and r.raw.max() <= 1
-    P3 = WeightProblem.build(V, F, bcs.b, bcs.bc, k=3)
+    r = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, order=3)
+    assert r.info["order"] == 3 and r.raw.min() >= 0 and r.raw.max() <= 1
+    P3 = WeightProblem.build(V, F, bcs.b, bcs.bc, order=3)
     np.testing.assert_allclose(r.energy, P3.energy(r.raw))
+
+
+def test_the_old_name_k_of_the_order_still_works_with_a_warning(character):
+    V, F, bcs = character
+    with pytest.warns(DeprecationWarning, match=r"bounded_biharmonic_weights\(k=\.\.\.\) is deprecated.*order=3"):
+        old = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, k=3)
+    assert old.info["order"] == 3
+    np.testing.assert_array_equal(old.weights, bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, order=3).weights)
+    with pytest.raises(InputError, match="order=3 and k=2 both give the energy order"):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, order=3, k=2)
 
 
 def test_non_convergence_raises_with_the_result(character):
@@ -87,3 +97,92 @@ def test_non_convergence_raises_with_the_result(character):
 def test_unknown_solver():
     with pytest.raises(InputError, match="solver must be one of"):
         bounded_biharmonic_weights(np.eye(3)[:, :2], [[0, 1, 2]], [0], [[1.0]], solver="mosek")
+
+
+# ---------------------------------------------------------------- options reach the solve they are for
+def _free_vertex(V, bcs, count=1):
+    return np.setdiff1d(np.arange(len(V)), bcs.b)[len(V) // 3:len(V) // 3 + count]
+
+
+def test_box_options_are_refused_by_the_coupled_solve_and_its_own_options_are_used(character):
+    # The case: these options used to be dropped, and the solve succeeded after 6 steps.
+    from bbweights.solvers.result import QPStatus
+    from bbweights.solvers.simplex_qp import SimplexQPOptions
+
+    V, F, bcs = character
+    with pytest.raises(InputError, match="options: BoxQPOptions do not apply to the coupled partition-of-unity "
+                                         "solve; use SimplexQPOptions"):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, partition_of_unity=True,
+                                   options=BoxQPOptions(max_iter=1, fallback=None))
+    with pytest.raises(ConvergenceError) as info:
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, partition_of_unity=True, options=SimplexQPOptions(max_iter=1))
+    assert info.value.result.status is QPStatus.MAX_ITERATIONS and info.value.result.total_iterations == 1
+    with pytest.raises(InputError, match="SimplexQPOptions do not apply to the per-handle solve; use BoxQPOptions"):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, options=SimplexQPOptions())
+
+
+def test_the_reference_backends_take_their_options_and_refuse_what_they_cannot_use(character):
+    from bbweights.solvers.reference import ReferenceOptions
+
+    V, F, bcs = character
+    for pou in (False, True):
+        with pytest.raises(InputError, match="options: BoxQPOptions do not apply to solver='clarabel'; use "
+                                             "ReferenceOptions"):
+            bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, partition_of_unity=pou, solver="clarabel",
+                                       options=BoxQPOptions())
+        with pytest.raises(ConvergenceError):  # used: one interior-point iteration does not converge
+            bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, partition_of_unity=pou, solver="clarabel",
+                                       options=ReferenceOptions(max_iter=1))
+    cold = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc)
+    with pytest.raises(InputError, match="warm_start: solver='clarabel'"):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, solver="clarabel", warm_start=cold.raw)
+    pytest.importorskip("osqp")
+    warm = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, solver="osqp", warm_start=cold.raw)
+    np.testing.assert_allclose(warm.energy, cold.energy, rtol=1e-6)
+
+
+def test_reference_results_carry_per_column_certified_gaps(character):
+    V, F, bcs = character
+    ours = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc)
+    ref = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, solver="clarabel")
+    m = bcs.bc.shape[1]
+    assert ref.solver.duality_gap.shape == (m,) and np.all(ref.solver.duality_gap <= 1e-6)
+    assert ref.solver.total_iterations == ref.solver.iterations.sum()
+    # Each reference energy is above our certified one by at most the reference's own gap.
+    assert np.all(ref.energy - ours.energy <= ref.solver.duality_gap * ref.energy * (1 + 1e-9) + 1e-12)
+    pou = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, partition_of_unity=True, solver="clarabel")
+    s = pou.solver
+    assert s.duality_gap.shape == (m,) and s.total_duality_gap <= 1e-6
+    assert np.sum(s.duality_gap * pou.energy) == pytest.approx(s.total_duality_gap * pou.energy.sum(), rel=1e-6)
+
+
+def test_options_and_warm_starts_for_the_solves_with_user_constraints(character):
+    from bbweights.methods.constraints import WeightConstraints
+    from bbweights.solvers.constrained_qp import ConstrainedQPOptions
+    from bbweights.solvers.reference import ReferenceOptions
+
+    V, F, bcs = character
+    (v,) = _free_vertex(V, bcs)
+    bounds = WeightConstraints.from_dict({"bounds": [{"vertices": [int(v)], "handle": 0, "upper": 0.05}]})
+    rows = WeightConstraints.from_dict({"inequalities": [{"handle": 0, "vertices": [int(v)], "coefficients": [1],
+                                                           "rhs": 0.05}]})
+    base = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=bounds, normalize=False)
+    # Normalized: one coupled problem by Clarabel, which takes ReferenceOptions and no warm start.
+    with pytest.raises(InputError, match="warm_start: the coupled solve with user constraints"):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=bounds, warm_start=base.raw)
+    with pytest.raises(InputError, match="BoxQPOptions do not apply to the coupled solve with user constraints"):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=bounds, options=BoxQPOptions())
+    with pytest.raises(ConvergenceError):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=bounds, options=ReferenceOptions(max_iter=1))
+    # Per handle with rows: the constrained solver's options, used (one step, no fallback, cannot converge).
+    with pytest.raises(InputError, match="BoxQPOptions do not apply to the per-handle solve with user rows; use "
+                                         "ConstrainedQPOptions"):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=rows, normalize=False, options=BoxQPOptions())
+    with pytest.raises(ConvergenceError):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=rows, normalize=False,
+                                   options=ConstrainedQPOptions(max_iter=1, fallback=None))
+    # Per handle with bounds only: the box solver's.
+    with pytest.raises(InputError, match="ConstrainedQPOptions do not apply to the per-handle solve with user "
+                                         "bounds; use BoxQPOptions"):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=bounds, normalize=False,
+                                   options=ConstrainedQPOptions())

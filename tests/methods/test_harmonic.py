@@ -11,14 +11,14 @@ from tests.conftest import as_igl, case_domain, igl_or_skip, require_data
 
 
 @pytest.mark.parametrize("case", ["woody-skeleton-2d", "woody-cage-2d", "hand-skeleton-3d"])
-@pytest.mark.parametrize("k", [1, 2])
-def test_agrees_with_igl_harmonic(case, k):
+@pytest.mark.parametrize("order", [1, 2])
+def test_agrees_with_igl_harmonic(case, order):
     igl = igl_or_skip()
     require_data("cases.json")
     domain, bcs = case_domain(case)
     V, T = domain.vertices, domain.elements
-    ours = k_harmonic_weights(V, T, bcs.b, bcs.bc, k=k).weights
-    ref = igl.harmonic(as_igl(V), T.astype(np.int64), bcs.b.astype(np.int64), bcs.bc, k)
+    ours = k_harmonic_weights(V, T, bcs.b, bcs.bc, order=order).weights
+    ref = igl.harmonic(as_igl(V), T.astype(np.int64), bcs.b.astype(np.int64), bcs.bc, order)
     assert np.abs(ours - ref).max() <= 1e-9 * max(np.abs(ref).max(), 1.0)
 
 
@@ -117,4 +117,4 @@ def test_bad_constraints_are_reported():
     with pytest.raises(InputError, match="twice"):
         harmonic_weights(V, T, [0, 0], [[1.0, 0.0], [0.0, 1.0]])
     with pytest.raises(InputError):
-        k_harmonic_weights(V, T, [0, 3], [[1.0, 0.0], [0.0, 1.0]], k=4)
+        k_harmonic_weights(V, T, [0, 3], [[1.0, 0.0], [0.0, 1.0]], order=4)

@@ -46,14 +46,14 @@ def test_every_vertex_gets_a_way_up_and_down():
     assert has_up.all() and has_down.all()
 
 
-@pytest.mark.parametrize("k", [2, 3])
-def test_no_spurious_extrema_and_energy_matches_clarabel(k):
+@pytest.mark.parametrize("order", [2, 3])
+def test_no_spurious_extrema_and_energy_matches_clarabel(order):
     V, T, b, bc = bumpy_square(seed=1)
-    P = WeightProblem.build(V, T, b, bc, k=k)
-    ours = monotonic_weights(V, T, b, bc, k=k, problem=P)
+    P = WeightProblem.build(V, T, b, bc, order=order)
+    ours = monotonic_weights(V, T, b, bc, order=order, problem=P)
     assert ours.solver.success and np.max(ours.solver.kkt_residual) <= 1e-9
     # Clarabel on the same problem is the reference (at k = 3 too, its objective scaled to O(1)).
-    ref = monotonic_weights(V, T, b, bc, k=k, problem=P, solver="clarabel", normalize=False)
+    ref = monotonic_weights(V, T, b, bc, order=order, problem=P, solver="clarabel", normalize=False)
     assert not spurious_extrema(T, ours.raw, b).any()
     assert not spurious_extrema(T, ours.weights, b).any()      # normalized and repaired
     assert ours.raw.min() >= 0 and ours.raw.max() <= 1
@@ -73,11 +73,11 @@ def test_no_spurious_extrema_and_energy_matches_clarabel(k):
     d = ref.raw - ours.raw
     excess = np.einsum("ij,ij->j", P.Q @ ours.raw, d) + 0.5 * np.einsum("ij,ij->j", d, P.Q @ d)
     assert np.all(excess >= -1e-6 * ours.energy)
-    if k == 2:
+    if order == 2:
         assert np.all(excess <= 1e-6 * ours.energy)
         np.testing.assert_allclose(ours.energy, ref.energy, rtol=1e-6)
     # The monotonic energy is an upper bound of bbw's (bbw has fewer constraints).
-    bbw = bounded_biharmonic_weights(V, T, b, bc, k=k, problem=P)
+    bbw = bounded_biharmonic_weights(V, T, b, bc, order=order, problem=P)
     assert np.all(ours.energy >= bbw.energy * (1 - BBW_GAP))
 
 

@@ -32,7 +32,7 @@ def test_point_and_bone_by_segment_distance():
     p = 2.0
     expected_bone = d_bone ** -p / (d_bone ** -p + d_point ** -p)
     W = shepard_weights(X, rig, power=p).weights
-    assert rig.handle_names() == ["point 0", "bone 0 (1-2)"]
+    assert rig.handle_names() == ["handle 0 (point, joint 0)", "handle 1 (bone, joints 1->2)"]
     np.testing.assert_allclose(W[:, 1], expected_bone, atol=1e-14)
     np.testing.assert_allclose(W[:, 0], 1 - expected_bone, atol=1e-14)
 

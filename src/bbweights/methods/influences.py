@@ -128,7 +128,7 @@ def limit_influences(rw, influences: int = 4, allowed: np.ndarray | None = None,
     ----------
     rw : RigWeights
         Weights of a rig on a domain (:func:`bbweights.pipeline.compute_weights`).
-        For ``"bbw"`` the coupled problem is solved with its order ``k``; other
+        For ``"bbw"`` the coupled problem is solved with its energy order; other
         methods' weights are truncated (``method="truncated"``).
     influences : int
         Non-zero weights allowed per mesh vertex (>= 1).
@@ -150,19 +150,19 @@ def limit_influences(rw, influences: int = 4, allowed: np.ndarray | None = None,
         The re-solve did not converge.
     """
     res = rw.result
-    k = int(res.info.get("k", 2)) if res.method == "bbw" else None
+    order = int(res.info.get("order", 2)) if res.method == "bbw" else None
     if allowed is not None:
         allowed = np.asarray(allowed, dtype=bool)
         if allowed.shape != (rw.domain.n_input, rw.rig.n_handles):
             raise InputError(f"allowed must have shape {(rw.domain.n_input, rw.rig.n_handles)}, got {allowed.shape}")
         if rw.columns is not None:
             allowed = allowed[:, rw.columns]
-    return limit_support(rw.domain, rw.conditions, influences, domain_weights=res.weights, k=k, allowed=allowed,
+    return limit_support(rw.domain, rw.conditions, influences, domain_weights=res.weights, order=order, allowed=allowed,
                          columns=rw.columns, n_columns=rw.rig.n_handles, progress=progress)
 
 
 def limit_support(domain, conditions, influences: int, *, mesh_weights: np.ndarray | None = None,
-                  domain_weights: np.ndarray | None = None, k: int | None = 2, allowed: np.ndarray | None = None,
+                  domain_weights: np.ndarray | None = None, order: int | None = 2, allowed: np.ndarray | None = None,
                   columns: np.ndarray | None = None, n_columns: int | None = None, progress=None) -> InfluenceLimit:
     """:func:`limit_influences` on a domain and its conditions, from weights on the domain or on the mesh.
 
@@ -179,7 +179,7 @@ def limit_support(domain, conditions, influences: int, *, mesh_weights: np.ndarr
         The weights before the limit on the domain (the re-solve's start and
         the energies' reference); None: the re-solve starts cold and the
         energies before the limit are NaN.
-    k : int or None
+    order : int or None
         The energy's order; None truncates instead (weights no energy describes).
     allowed : (n, s) bool or None
         Columns each mesh vertex may use at all.
@@ -226,15 +226,16 @@ def limit_support(domain, conditions, influences: int, *, mesh_weights: np.ndarr
     A[b] |= bc != 0
     energy = e0 = et = float("nan")
     result = None
-    if k is None or s == 1:
+    if order is None or s == 1:
         start = domain_weights if domain_weights is not None else np.asarray(R.T @ Wr)
         Wn = _renormalized(start, A)
         how = "truncated"
     else:
-        P = WeightProblem.build(domain.vertices, domain.elements, b, bc, k=k)
+        P = WeightProblem.build(domain.vertices, domain.elements, b, bc, order=order)
         x0 = None if domain_weights is None else _renormalized(domain_weights, A)
-        result = bounded_biharmonic_weights(domain.vertices, domain.elements, b, bc, k=k, partition_of_unity=True,
-                                            problem=P, support=A, warm_start=x0, progress=progress)
+        result = bounded_biharmonic_weights(domain.vertices, domain.elements, b, bc, order=order,
+                                            partition_of_unity=True, problem=P, support=A, warm_start=x0,
+                                            progress=progress)
         Wn = result.weights
         how = "re-solved"
         energy = float(P.energy(Wn).sum())

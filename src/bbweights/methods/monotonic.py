@@ -22,7 +22,6 @@ constraints, and (next to handles) tighter bounds. Our active-set solver
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,9 +31,11 @@ from ..errors import ConvergenceError, InfeasibleError, InputError
 from ..fem import cotangent_laplacian
 from ..geometry import mesh_edges, neighbor_range
 from ..solvers.constrained_qp import ConstrainedQPOptions
-from ..solvers.linalg import factorize
-from ..solvers.result import QPStatus
-from .constraints import WeightConstraints, column_constraints, solve_columns
+from ..solvers.factorization import factorize
+from ..solvers.reference import ReferenceOptions
+from ..solvers.result import QPStatus, stack_columns
+from .constraints import (WeightConstraints, check_fixed_rows_sum_to_one, check_options, column_constraints,
+                          normalize_option, solve_columns, solve_coupled, verify_weights)
 from .problem import WeightProblem
 from .registry import Method, MethodInput, Progress, register
 from .result import WeightsResult, normalized_rows
@@ -225,13 +226,14 @@ def repair_extrema(W: np.ndarray, T: np.ndarray, b: np.ndarray, lo: np.ndarray |
     return W, {"moved": moved, "largest_move": float(np.abs(W - W0).max(initial=0.0)), "left": left}
 
 
-def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, *, k: int = 2,
-                      normalize: bool = True, solver: str = "pdas", options: ConstrainedQPOptions | None = None,
+def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, *, order: int = 2,
+                      normalize: bool = True, solver: str = "pdas",
+                      options: ConstrainedQPOptions | ReferenceOptions | None = None,
                       problem: WeightProblem | None = None, constraints: WeightConstraints | None = None,
                       progress: Progress | None = None) -> WeightsResult:
     """Bounded k-harmonic weights with no spurious local extrema.
 
-    Minimizes ``1/2 w_j' Q_k w_j`` per handle subject to the handle values,
+    Minimizes ``1/2 w_j' Q w_j`` (``Q`` of order ``order``) per handle subject to the handle values,
     ``0 <= w_j <= 1`` and the monotonicity constraints of
     :func:`monotonicity_pairs` on the representative
     :func:`harmonic_representative`; then divides the rows by their sums.
@@ -241,6 +243,15 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     sums vary); :func:`repair_extrema` then moves each such excess to another
     column at the same vertex, keeping the row sums, so the normalized weights
     have none either unless ``info["repair"]["left"]`` says otherwise.
+
+    User bounds and rows (``constraints``) hold in the weights returned.
+    Normalizing per-handle solutions would break them, so with ``normalize``
+    the columns are solved together instead, with rows summing to one and the
+    monotonicity constraints on the normalized weights themselves
+    (:func:`~bbweights.methods.constraints.solve_coupled`, by the generic
+    backend, up to :data:`~bbweights.methods.constraints.COUPLED_MAX_UNKNOWNS`
+    unknowns); no repair is needed then. ``normalize=False`` solves them per
+    handle. Either way the weights are checked against every user constraint.
 
     Parameters
     ----------
@@ -252,17 +263,26 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
         Vertices on handles.
     bc : (k, m) float
         Their weights, one column per handle.
-    k : int
-        Order of the energy (2 or 3).
+    order : int
+        Order of the energy (2 biharmonic or 3 triharmonic).
     normalize : bool
-        Divide the rows by their sums (the raw columns are in ``raw``).
+        Divide the rows by their sums (the raw columns are in ``raw``); with
+        user bounds or rows, solve the coupled problem instead. False: the
+        per-handle solutions, in which the user's constraints hold.
     solver : {"pdas", "clarabel", "osqp"}
-        ``"pdas"`` is our active-set solver; the others generic references.
-    options : ConstrainedQPOptions or None
+        ``"pdas"`` is our active-set solver; the others generic references
+        (the coupled problem with user constraints: Clarabel for ``"pdas"``).
+    options : ConstrainedQPOptions, ReferenceOptions or None
+        Options of the solver the inputs choose, of its class (InputError
+        otherwise): :class:`~bbweights.solvers.constrained_qp.ConstrainedQPOptions`
+        per handle with ``solver="pdas"``;
+        :class:`~bbweights.solvers.reference.ReferenceOptions` with the generic
+        backends and for the coupled solve with user constraints. None: the defaults.
     problem : WeightProblem or None
         The problem already assembled for these inputs.
     constraints : WeightConstraints or None
-        User bounds and linear rows on top (fixed rows belong in ``b``/``bc``).
+        User bounds and linear rows on top (fixed rows belong in ``b``/``bc``
+        as well), on the weights returned.
     progress : callable(done, total, message) or None
 
     Returns
@@ -270,11 +290,19 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     WeightsResult
         ``raw`` in [0, 1] with no spurious extremum; ``info["constraints"]``
         the number of monotonicity constraints per handle, ``info["repair"]``
-        what :func:`repair_extrema` moved after normalizing.
+        what :func:`repair_extrema` moved after normalizing (nothing for a
+        coupled solve, whose ``raw`` is ``weights``; ``left`` still counts),
+        ``info["partition_of_unity"]`` whether it was one.
 
     Raises
     ------
     ConvergenceError, InfeasibleError
+    SolverError
+        The weights found miss a user constraint (or a row sum) by more than
+        :data:`~bbweights.methods.constraints.CHECK_TOL`.
+    InputError
+        User constraints with a normalized problem larger than
+        :data:`~bbweights.methods.constraints.COUPLED_MAX_UNKNOWNS`.
 
     Examples
     --------
@@ -287,16 +315,26 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     t0 = time.perf_counter()
     if solver not in SOLVERS:
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    P = problem or WeightProblem.build(V, T, b, bc, k=k)
+    P = problem or WeightProblem.build(V, T, b, bc, order=order)
+    coupled = normalize and constraints is not None and bool(constraints.bounds or constraints.has_rows)
+    if normalize:
+        check_fixed_rows_sum_to_one(constraints)
     U = harmonic_representative(V, T, P.b, P.bc)
     pieces = [_column_pieces(P, monotonicity_pairs(V, T, U[:, j], P.b), j) for j in range(P.m)]
     counts = [len(p[2]) for p in pieces]
     cons = column_constraints(P, constraints, lo=np.stack([p[0] for p in pieces], 1),
                               hi=np.stack([p[1] for p in pieces], 1), order=[p[2] for p in pieces])
-    if solver == "pdas":
-        res = solve_columns(P, cons, constraints, options=options, progress=progress)
+    if coupled:
+        res = solve_coupled(P, cons, constraints, dim=np.shape(T)[1] - 1,
+                            backend="clarabel" if solver == "pdas" else solver, progress=progress,
+                            options=check_options(options, ReferenceOptions,
+                                                  "the coupled solve with user constraints (by a generic backend)"))
+    elif solver == "pdas":
+        res = solve_columns(P, cons, constraints, progress=progress,
+                            options=check_options(options, ConstrainedQPOptions, "the per-handle solve"))
     else:
-        res = _reference(P, cons, solver, progress)
+        res = _reference(P, cons, solver, progress,
+                         check_options(options, ReferenceOptions, f"solver={solver!r}"))
         if res.status is QPStatus.INFEASIBLE:
             raise InfeasibleError(f"monotonic weights: {res.message}", result=res)
     if not res.success:
@@ -304,44 +342,52 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     raw = P.assemble(res.x)
     repair = {"moved": 0, "largest_move": 0.0, "left": 0}
     W = raw
-    if normalize:
+    if coupled:
+        repair["left"] = _spurious_entries(W, T, P.b)
+    elif normalize:
         W, repair = repair_extrema(normalized_rows(raw, res, error=InfeasibleError), T, P.b)
+    verify_weights(W, constraints, res, sums_to_one=normalize)
     return WeightsResult(weights=W, raw=raw, method="monotonic", energy=P.energy(raw),
                          seconds=time.perf_counter() - t0, solver=res,
-                         info={"k": P.k, "constraints": counts, "repair": repair,
-                               "representative": "harmonic (clamped cotangent)"})
+                         info={"order": P.order, "constraints": counts, "repair": repair,
+                               "representative": "harmonic (clamped cotangent)", "partition_of_unity": coupled})
 
 
-def _reference(P: WeightProblem, cons, backend: str, progress: Progress | None):
+def _spurious_entries(W: np.ndarray, T: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> int:
+    """How many entries of ``W (n, m)`` off the handles ``b`` lie above or below all their neighbours' by ``tol``."""
+    nlo, nhi = neighbor_range(mesh_edges(T), W)
+    movable = np.ones(len(W), bool)
+    movable[np.asarray(b, dtype=np.int64)] = False
+    ok = np.isfinite(nhi) & movable[:, None]
+    return int((ok & ((W > nhi + tol) | (W < nlo - tol))).sum())
+
+
+def _reference(P: WeightProblem, cons, backend: str, progress: Progress | None, options: ReferenceOptions | None):
     """Each column with a generic backend, as one QPResult."""
     from ..solvers.reference import solve_qp
 
+    kw = (options or ReferenceOptions()).solve_kw(tol=1e-9, max_iter=1000)
     results = []
     for j, c in enumerate(cons):
         A_eq, b_eq, A_in, b_in = c.reference_rows()
         results.append(solve_qp(P.H, P.F[:, j], lo=c.lo, hi=c.hi, A_eq=A_eq, b_eq=b_eq, A_ineq=A_in, b_ineq=b_in,
-                                backend=backend, tol=1e-9, max_iter=1000))
+                                backend=backend, offset=P.fixed_energy[j], **kw))
         if progress is not None:
             progress(j + 1, len(cons), f"column {j + 1}/{len(cons)}")
-    X = np.concatenate([r.x for r in results], axis=1)
-    X = np.clip(X, np.stack([c.lo for c in cons], 1), np.stack([c.hi for c in cons], 1))
-    status = next((r.status for r in results if not r.success), QPStatus.SOLVED)
-    first = results[0]
-    return replace(first, x=X, status=status, message=f"{backend}: {status.value}",
-                   iterations=np.array([int(r.iterations[0]) for r in results]),
-                   objective=np.concatenate([r.objective for r in results]),
-                   kkt_residual=np.full(len(cons), np.nan),
-                   max_violation=max(c.violation(X[:, j]) for j, c in enumerate(cons)),
-                   seconds=sum(r.seconds for r in results))
+    X = np.concatenate([r.x for r in results], axis=1)  # within the bounds already
+    status = QPStatus.worst(r.status for r in results)
+    return stack_columns(results, X, P.fixed_energy, f"{backend}: {status.value}",
+                         max_violation=max(c.violation(X[:, j]) for j, c in enumerate(cons)))
 
 
 def _run(inp: MethodInput) -> WeightsResult:
-    k = inp.k or 2
+    order = inp.order or 2
     c = inp.conditions
-    return monotonic_weights(inp.vertices, inp.elements, c.b, c.bc, k=k, solver=inp.solver,
-                             problem=inp.problem(k), constraints=inp.constraints, progress=inp.progress)
+    return monotonic_weights(inp.vertices, inp.elements, c.b, c.bc, order=order,
+                             normalize=normalize_option(inp.options), solver=inp.solver, problem=inp.problem(order),
+                             constraints=inp.constraints, progress=inp.progress)
 
 
 register(Method("monotonic", _run, "weights with controlled extrema: bbw plus monotonicity, no spurious extrema "
                 "(Jacobson et al. 2012)", orders=(2, 3), default_order=2, bounded=True, qp=True, normalizes=True,
-                constraints=("fixed", "bounds", "equalities", "inequalities")))
+                constraints=("fixed", "bounds", "equalities", "inequalities"), options=("normalize",)))

@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from ..errors import RigError
+from ..errors import MeshError, RigError
 from ..geometry import bounding_box_diagonal, point_segment_distance, point_triangle_barycentric
 from ..rig import Rig, _joints_in
 from .registry import Method, register
@@ -20,8 +20,9 @@ SOLID_ANGLE_FLOOR = 1e-8
 def mean_value_weights(V: np.ndarray, rig: Rig, tol: float = 1e-6) -> WeightsResult:
     """Mean value coordinates of the cage's vertices at the points ``V``.
 
-    2-D: the cage is ``rig.cage_edges``, one or more closed polygons (every
-    cage vertex on exactly two edges). Each loop is ordered from its edges
+    2-D: the cage is ``rig.cage_edges``, one or more simple closed polygons
+    (every cage vertex on exactly two edges, no two edges meeting elsewhere),
+    disjoint or nested. Each loop is ordered from its edges
     and oriented counter-clockwise, or clockwise where it lies inside an
     odd number of other loops (a hole), and Hormann and Floater's form of
     Floater's coordinates is used, ``w_i = (tan(a_{i-1}/2) + tan(a_i/2)) /
@@ -32,9 +33,9 @@ def mean_value_weights(V: np.ndarray, rig: Rig, tol: float = 1e-6) -> WeightsRes
     ``v_i - x`` and ``v_{i+1} - x``), so neither form cancels. Defined
     everywhere off the cage, non-convex cages included (negative there).
 
-    3-D: the cage is ``rig.cage_faces``, a closed, consistently oriented
-    triangle mesh, and the weights are Ju, Schaefer and Warren's, one
-    triangle at a time from the mean vector of its spherical triangle (see
+    3-D: the cage is ``rig.cage_faces``, a closed, manifold, consistently
+    oriented triangle mesh that does not intersect itself, and the weights
+    are Ju, Schaefer and Warren's, one triangle at a time from the mean vector of its spherical triangle (see
     :func:`_face_weights` for why that form rather than their trigonometric
     one; a point in a face's plane but outside it ignores that face, as in
     their paper).
@@ -68,8 +69,9 @@ def mean_value_weights(V: np.ndarray, rig: Rig, tol: float = 1e-6) -> WeightsRes
     ------
     RigError
         Bones or point handles on no cage; in 2-D cage edges that do not form
-        closed loops; in 3-D no cage faces, or faces that are not a closed,
-        consistently oriented surface.
+        closed loops, or that cross (:meth:`~bbweights.rig.Rig.check_cage_edges`);
+        in 3-D no cage faces, or faces that are not a closed, manifold,
+        consistently oriented surface without self-intersections.
 
     Examples
     --------
@@ -100,6 +102,7 @@ def mean_value_weights(V: np.ndarray, rig: Rig, tol: float = 1e-6) -> WeightsRes
         if len(rig.cage_faces):
             raise RigError("cage faces need 3-D points; a 2-D cage is given by its cage edges")
         loops = _oriented_loops(C, rig.cage_edges)
+        rig.check_cage_edges(2)
         E = np.vstack([np.column_stack([loop, np.roll(loop, -1)]) for loop in loops])
         W, on = _mvc_2d(V, C, E, column, eps)
         info = {"loops": len(loops)}
@@ -107,7 +110,7 @@ def mean_value_weights(V: np.ndarray, rig: Rig, tol: float = 1e-6) -> WeightsRes
         if not len(rig.cage_faces):
             raise RigError("3-D mean value coordinates need a cage of triangles (cage faces); the rig has "
                            "none (a .tgf file holds cage edges only)")
-        _check_closed(rig.cage_faces)
+        _check_closed(C, rig.cage_faces)
         W, on = _mvc_3d(V, C, rig.cage_faces, column, eps)
         info = {}
     info["on_cage"] = int(on.sum())
@@ -196,20 +199,22 @@ def _mvc_2d(V, C, E, column, eps):
 
 
 # ---------------------------------------------------------------------- 3-D
-def _check_closed(F: np.ndarray) -> None:
-    """Refuse faces that are not a closed surface with every edge used once in each direction."""
-    half = np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    key = half[:, 0].astype(np.int64) * (int(F.max()) + 1) + half[:, 1]
-    uniq, count = np.unique(key, return_counts=True)
-    if np.any(count > 1):
-        a, b = divmod(int(uniq[count > 1][0]), int(F.max()) + 1)
-        raise RigError(f"cage faces are not consistently oriented: edge {a} -> {b} is used by "
-                       f"{int(count[count > 1][0])} faces in the same direction")
-    rev = half[:, 1].astype(np.int64) * (int(F.max()) + 1) + half[:, 0]
-    open_ = ~np.isin(rev, uniq)
-    if open_.any():
-        a, b = half[np.flatnonzero(open_)[0]]
-        raise RigError(f"cage faces must form a closed surface, but edge {int(a)}-{int(b)} bounds one face only")
+def _check_closed(C: np.ndarray, F: np.ndarray) -> None:
+    """Refuse faces that are not a closed, manifold, consistently oriented surface free of self-intersections."""
+    from ..domain.triangle_tree import TriangleTree
+    from ..domain.validate import check_closed_surface
+
+    try:
+        check_closed_surface(C, F)
+    except MeshError as exc:
+        raise RigError(f"cage faces must form a closed surface, manifold and consistently oriented, but "
+                       f"{str(exc).partition(': ')[2]}") from None
+    pairs = TriangleTree(C, F).self_intersections()
+    if len(pairs):
+        f, g = (int(k) for k in pairs[0])
+        raise RigError(f"cage faces must form a closed surface that does not intersect itself, but cage faces {f} "
+                       f"{F[f].tolist()} and {g} {F[g].tolist()} intersect ({len(pairs)} such pair"
+                       f"{'s' if len(pairs) > 1 else ''})")
 
 
 def _mvc_3d(V, C, F, column, eps):

@@ -1,13 +1,15 @@
 """The quadratic problem behind every k-harmonic weight method.
 
-With the energy matrix ``Q (n, n)`` (:func:`bbweights.fem.k_harmonic_energy`)
-and known values ``bc (k, m)`` at the vertices ``b (k,)``, the unknowns are the
-other vertices ``I``; for each handle column ``j``::
+With the energy matrix ``Q (n, n)`` of order 1, 2 or 3
+(:func:`bbweights.fem.k_harmonic_energy`) and known values ``bc (k, m)`` at the
+vertices ``b (k,)``, the unknowns are the other vertices ``I``; for each handle
+column ``j``::
 
     1/2 w' Q w  =  1/2 x' H x + f_j' x + const,   H = Q_II,  f_j = Q_Ib bc_j.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +17,7 @@ import scipy.sparse as sp
 
 from ..errors import InputError, RigError
 from ..fem import cotangent_laplacian, k_harmonic_energy, mass_matrix
-from ..geometry import mesh_edges, reached_vertices
+from ..geometry import connected_parts, reached_vertices
 
 
 @dataclass(frozen=True)
@@ -25,7 +27,7 @@ class WeightProblem:
     Attributes
     ----------
     Q : (n, n) sparse
-        k-harmonic energy matrix.
+        The energy matrix of order ``order``.
     b : (k,) int
         Constrained vertices.
     bc : (k, m) float
@@ -36,10 +38,10 @@ class WeightProblem:
         ``Q`` restricted to the unknowns.
     F : (n - k, m) float
         Linear terms ``Q_Ib bc``.
-    k : int
-        Order of the energy.
+    order : int
+        Order of the energy (1 harmonic, 2 biharmonic, 3 triharmonic).
     laplacian : (L (n - k, n - k) sparse, m (n - k,) float) or None
-        For ``k = 2``, the splitting ``H = (-Lc) M^-1 (-Lc)`` restricted to the
+        For ``order = 2``, the splitting ``H = (-Lc) M^-1 (-Lc)`` restricted to the
         unknowns: ``L`` is ``-Lc`` (cotangent Laplacian, positive
         semi-definite) on the unknowns' rows and columns, ``m`` their lumped
         masses. :class:`~bbweights.solvers.box_qp.BoxQP` preconditions large
@@ -52,21 +54,26 @@ class WeightProblem:
     free: np.ndarray
     H: sp.csr_matrix
     F: np.ndarray
-    k: int
+    order: int
     laplacian: tuple[sp.csr_matrix, np.ndarray] | None = None
 
     @classmethod
-    def build(cls, V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, k: int = 2) -> "WeightProblem":
-        """Assemble the problem on mesh ``(V (n, d), T (t, d+1))`` with constraints ``(b, bc)``.
+    def build(cls, V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, order: int = 2) -> "WeightProblem":
+        """Assemble the problem of order ``order`` on mesh ``(V (n, d), T (t, d+1))`` with constraints ``(b, bc)``.
 
         Raises
         ------
         InputError
-            ``b`` and ``bc`` disagree in shape, ``b`` is out of range or repeated.
+            ``order`` not 1, 2 or 3 (an int); ``b`` and ``bc`` disagree in shape,
+            ``b`` is out of range or repeated.
         RigError
             No handle constrains some connected component of the mesh (its
             weights would be undefined), or no vertex is constrained at all.
         """
+        if isinstance(order, (bool, np.bool_)) or not isinstance(order, (int, np.integer)) or order not in (1, 2, 3):
+            integer = isinstance(order, (int, np.integer)) and not isinstance(order, (bool, np.bool_))
+            found = f"{order!r}" if integer else f"{order!r} (a {type(order).__name__})"
+            raise InputError(f"order must be 1, 2 or 3 (harmonic, biharmonic, triharmonic), got {found}")
         V = np.asarray(V, dtype=float)
         T = np.asarray(T, dtype=np.int64)
         n = len(V)
@@ -90,16 +97,16 @@ class WeightProblem:
         # are the mesh's edges (a zero cotangent weight may drop one: the elements' own graph decides then).
         if not reached_vertices(L, b).all():
             _check_components(T, n, b)
-        M = mass_matrix(V, T) if k > 1 else None
-        Q = sp.csr_matrix(k_harmonic_energy(None, None, k=k, L=L, M=M))
+        M = mass_matrix(V, T) if order > 1 else None
+        Q = sp.csr_matrix(k_harmonic_energy(None, None, order=order, L=L, M=M))
         mask = np.ones(n, bool)
         mask[b] = False
         free = np.flatnonzero(mask)
         Qf = Q[free]
         split = None
-        if k == 2:
+        if order == 2:
             split = (sp.csr_matrix(-L)[free][:, free], M.diagonal()[free])
-        return cls(Q=Q, b=b, bc=bc, free=free, H=sp.csr_matrix(Qf[:, free]), F=Qf[:, b] @ bc, k=k,
+        return cls(Q=Q, b=b, bc=bc, free=free, H=sp.csr_matrix(Qf[:, free]), F=Qf[:, b] @ bc, order=int(order),
                    laplacian=split)
 
     @property
@@ -132,12 +139,32 @@ class WeightProblem:
 
 def _check_components(T: np.ndarray, n: int, b: np.ndarray) -> None:
     """Raise RigError where a connected part of the mesh ``(n vertices, T)`` holds no vertex of ``b``."""
-    from scipy.sparse.csgraph import connected_components
-
-    E = mesh_edges(T)
-    ncomp, label = connected_components(sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n)),
-                                        directed=False)
+    ncomp, label = connected_parts(T, n)
     lonely = ~np.isin(label, label[b])
     if lonely.any():
         raise RigError(f"the mesh has {ncomp} connected parts and the part containing vertex "
                        f"{int(np.flatnonzero(lonely)[0])} holds no handle, so its weights are undefined")
+
+
+def renamed_order(order, k, function: str, default=None):
+    """The energy order of a call to ``function`` that may still use ``k``, the order's old name.
+
+    ``k=`` is accepted, with a DeprecationWarning, for one release (in the
+    public entry points only: :func:`~bbweights.pipeline.compute_weights` and
+    :func:`~bbweights.methods.bounded_biharmonic_weights`); ``order`` is left
+    as it is when ``k`` is None. ``default`` is ``order``'s default, so that
+    an ``order`` other than it given together with ``k`` is refused.
+
+    Raises
+    ------
+    InputError
+        ``k`` and an ``order`` other than ``default`` both given.
+    """
+    if k is None:
+        return order
+    if order != default:
+        raise InputError(f"{function}: order={order!r} and k={k!r} both give the energy order; k is its old "
+                         "name: give order only")
+    warnings.warn(f"{function}(k=...) is deprecated: the energy order is called order now (k goes in the next "
+                  f"release); use order={k!r}", DeprecationWarning, stacklevel=3)
+    return k

@@ -14,11 +14,10 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InputError, RigError
+from ..progress import Progress
 from ..rig import BoundaryConditions, Rig
 from .problem import WeightProblem
 from .result import WeightsResult
-
-Progress = Callable[[int, int, str], None]
 
 HANDLE_KINDS = ("points", "bones", "cages")
 
@@ -37,7 +36,7 @@ class MethodInput:
         The handles, in the domain's dimension.
     conditions : BoundaryConditions
         The handle constraints ``b (k,)``, ``bc (k, m)`` on the domain.
-    k : int or None
+    order : int or None
         Energy order asked for (None: the method's default).
     partition_of_unity : bool
         Asked for ``sum_j w_j = 1`` as a constraint.
@@ -46,7 +45,7 @@ class MethodInput:
     options : dict
         Method-specific options (e.g. ``{"power": 2}`` for Shepard).
     progress : callable(done, total, message) or None
-        Reports progress of long solves.
+        Reports progress of long solves (the contract: :mod:`bbweights.progress`).
     constraints : WeightConstraints or None
         User constraints; their fixed rows are already in ``conditions``.
     """
@@ -55,7 +54,7 @@ class MethodInput:
     elements: np.ndarray
     rig: Rig
     conditions: BoundaryConditions
-    k: int | None = None
+    order: int | None = None
     partition_of_unity: bool = False
     solver: str = "pdas"
     options: dict = field(default_factory=dict)
@@ -63,12 +62,12 @@ class MethodInput:
     constraints: object = None
     _problems: dict = field(default_factory=dict, repr=False)
 
-    def problem(self, k: int) -> WeightProblem:
-        """The k-harmonic problem on this domain with these conditions, assembled once per ``k``."""
-        if k not in self._problems:
-            self._problems[k] = WeightProblem.build(self.vertices, self.elements, self.conditions.b,
-                                                    self.conditions.bc, k=k)
-        return self._problems[k]
+    def problem(self, order: int) -> WeightProblem:
+        """The k-harmonic problem of energy order ``order`` on this domain with these conditions, assembled once."""
+        if order not in self._problems:
+            self._problems[order] = WeightProblem.build(self.vertices, self.elements, self.conditions.b,
+                                                        self.conditions.bc, order=order)
+        return self._problems[order]
 
 
 @dataclass(frozen=True)
@@ -83,7 +82,7 @@ class Method:
     summary : str
         One line for help texts.
     orders : tuple of int
-        Energy orders ``k`` it accepts (empty: it has no energy order to choose).
+        Energy orders it accepts (empty: it has no energy order to choose).
     default_order : int or None
         The order used when none is asked for.
     handles : tuple of str
@@ -117,36 +116,68 @@ class Method:
     constraints: tuple = ()
     options: tuple = ()
 
-    def check(self, rig: Rig, k: int | None = None, partition_of_unity: bool = False, solver: str = "pdas",
+    def refusals(self, order: int | None = None, partition_of_unity: bool = False, solver: str = "pdas",
+                 options: dict | None = None, constraints=None) -> dict:
+        """What this method does not take among these settings, by argument, in argument order.
+
+        The one list of these rules: :meth:`check` raises the first, and the
+        command line names its own options for the arguments (``order`` is
+        ``--order``).
+
+        Returns
+        -------
+        dict of str -> str
+            ``{argument: message}`` for each of ``"order"``, ``"partition_of_unity"``,
+            ``"solver"``, ``"options"`` and ``"constraints"`` that the method
+            refuses; empty when it takes them all.
+
+        Examples
+        --------
+        >>> m = Method("m", run=None, summary="", orders=(2,))
+        >>> m.refusals(order=3, solver="osqp")  # doctest: +NORMALIZE_WHITESPACE
+        {'order': "method 'm' takes order in (2,), got 3",
+         'solver': "method 'm' solves no QP, so solver='osqp' does not apply"}
+        """
+        out = {}
+        # A bool is an int to Python, and 2.0 == 2: only integers are orders. repr shows '2' as a string.
+        integer = isinstance(order, (int, np.integer)) and not isinstance(order, (bool, np.bool_))
+        if order is not None and (not integer or order not in self.orders):
+            found = f"{order!r}" if integer else f"{order!r} (a {type(order).__name__})"
+            out["order"] = (f"method {self.name!r} takes order in {self.orders}, got {found}" if self.orders else
+                            f"method {self.name!r} has no energy order to choose (got order={found})")
+        if partition_of_unity and not self.partition_of_unity:
+            out["partition_of_unity"] = f"method {self.name!r} does not take partition of unity as a constraint"
+        if solver != "pdas" and not self.qp:
+            out["solver"] = f"method {self.name!r} solves no QP, so solver={solver!r} does not apply"
+        unknown = sorted(set(options or {}) - set(self.options))
+        if unknown:
+            accepted = ", ".join(self.options) if self.options else "none"
+            out["options"] = (f"method {self.name!r} does not take option(s) {', '.join(unknown)} "
+                              f"(it takes: {accepted})")
+        if constraints is not None:
+            refused = [f for f in constraints.families() if f not in self.constraints]
+            if refused:
+                takes = ", ".join(self.constraints) if self.constraints else "none"
+                out["constraints"] = (f"method {self.name!r} does not take {' or '.join(refused)} constraints "
+                                      f"(it takes: {takes})")
+        return out
+
+    def check(self, rig: Rig, order: int | None = None, partition_of_unity: bool = False, solver: str = "pdas",
               options: dict | None = None, constraints=None) -> None:
         """Refuse what this method cannot do with this rig and these settings, before any work.
 
         Raises
         ------
         InputError
-            An order, partition of unity or option it does not take.
+            An order, partition of unity, solver, option or constraint family
+            it does not take (the first of :meth:`refusals`, in the order of
+            the arguments).
         RigError
             A kind of handle it does not support.
         """
-        if k is not None and k not in self.orders:
-            if self.orders:
-                raise InputError(f"method {self.name!r} takes order k in {self.orders}, got {k}")
-            raise InputError(f"method {self.name!r} has no energy order to choose (got k={k})")
-        if partition_of_unity and not self.partition_of_unity:
-            raise InputError(f"method {self.name!r} does not take partition of unity as a constraint")
-        if solver != "pdas" and not self.qp:
-            raise InputError(f"method {self.name!r} solves no QP, so solver={solver!r} does not apply")
-        unknown = sorted(set(options or {}) - set(self.options))
-        if unknown:
-            accepted = ", ".join(self.options) if self.options else "none"
-            raise InputError(f"method {self.name!r} does not take option(s) {', '.join(unknown)} "
-                             f"(it takes: {accepted})")
-        if constraints is not None:
-            refused = [f for f in constraints.families() if f not in self.constraints]
-            if refused:
-                takes = ", ".join(self.constraints) if self.constraints else "none"
-                raise InputError(f"method {self.name!r} does not take {' or '.join(refused)} constraints "
-                                 f"(it takes: {takes})")
+        refused = self.refusals(order, partition_of_unity, solver, options, constraints)
+        if refused:
+            raise InputError(next(iter(refused.values())))
         used = rig_handle_kinds(rig)
         missing = [kind for kind in used if kind not in self.handles]
         if missing:
@@ -204,5 +235,5 @@ def method_names() -> tuple:
 def run_method(name: str, inp: MethodInput) -> WeightsResult:
     """Check ``inp`` against method ``name`` and run it."""
     method = get_method(name)
-    method.check(inp.rig, inp.k, inp.partition_of_unity, inp.solver, inp.options, inp.constraints)
+    method.check(inp.rig, inp.order, inp.partition_of_unity, inp.solver, inp.options, inp.constraints)
     return method.run(inp)
