@@ -18,7 +18,33 @@ def test_point_handles_and_column_order():
     rig = Rig(joints=[[0, 0], [1, 1], [0.5, 0.5], [1, 0]], bones=[[2, 3]])
     assert rig.point_handles.tolist() == [0, 1]
     assert rig.n_handles == 3
-    assert rig.handle_names() == ["point 0", "point 1", "bone 0 (2-3)"]
+    assert rig.handle_names() == ["handle 0 (point, joint 0)", "handle 1 (point, joint 1)",
+                                  "handle 2 (bone, joints 2->3)"]
+
+
+def test_handle_names_lead_with_the_weight_column_and_count_joints_from_zero():
+    # Joint 3 is the point handle (column 0); bones 0->1 and 1->2 are columns 1 and 2.
+    rig = Rig(joints=[[0, 0], [1, 0], [2, 0], [5, 5]], bones=[[0, 1], [1, 2]])
+    names = rig.handle_names()
+    assert names == ["handle 0 (point, joint 3)", "handle 1 (bone, joints 0->1)", "handle 2 (bone, joints 1->2)"]
+    for col, name in enumerate(names):
+        assert name.startswith(f"handle {col} (")       # the number --handle N and W[:, N] use
+    # Grouped bones: one handle, its bones listed.
+    grouped = Rig(joints=[[0, 0], [1, 0], [1, 1], [9, 9]], bones=[[0, 1], [0, 2]], bone_groups=[0, 0])
+    assert grouped.handle_names() == ["handle 0 (point, joint 3)", "handle 1 (bones, joints 0->1, 0->2)"]
+    # Names from an asset are kept as they are.
+    named = Rig(joints=[[0, 0], [1, 0], [2, 0]], bones=[[0, 1], [1, 2]], joint_names=["Hips", "Spine", "Head"])
+    assert named.handle_names() == ["Hips", "Spine"]
+
+
+def test_handle_names_of_a_tgf_count_its_joints_from_zero(tmp_path):
+    # The .tgf's joint lines count from 1: its bone "2 4" is joints 1->3 here.
+    f = tmp_path / "r.tgf"
+    f.write_text("1 0 0 0\n2 1 0 0\n3 2 0 0\n4 1 1 0\n#\n2 4\n#\n")
+    rig = Rig.from_file(f)
+    assert rig.bones.tolist() == [[1, 3]]
+    assert rig.handle_names() == ["handle 0 (point, joint 0)", "handle 1 (point, joint 2)",
+                                  "handle 2 (bone, joints 1->3)"]
 
 
 def test_point_conditions_are_deltas():
@@ -70,7 +96,7 @@ def test_handle_off_the_mesh_reports_its_distance():
 
 
 def test_bone_without_vertices_is_reported():
-    with pytest.raises(RigError, match="bone 0 .* has no mesh vertex"):
+    with pytest.raises(RigError, match=r"handle 0 \(bone, joints 0->1\) has no mesh vertex"):
         boundary_conditions(grid(), Rig(joints=[[2, 2], [3, 3]], bones=[[0, 1]]))
 
 
@@ -136,3 +162,9 @@ def test_bone_only_partly_on_a_given_mesh_warns():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         boundary_conditions(V, rig, warn_partial=False)
+
+
+@pytest.mark.parametrize("joints", [["a", "b"], {"x": 1}, [[0, 0], [1]]])
+def test_joints_of_the_wrong_type_are_a_rig_error(joints):
+    with pytest.raises(RigError, match="joints"):
+        Rig(joints=joints)

@@ -3,7 +3,8 @@
 Glossary (shared with the rest of the package)::
 
     C   (c, d) float   joint positions
-    BE  (nb, 2) int    bone edges, rows of joint indices (tail, tip)
+    BE  (nb, 2) int    bone edges, rows of joint indices (start, end): a bone turns about its start
+                       joint (Blender's head) and ends at its end joint (Blender's tail)
     CE  (ne, 2) int    cage edges, joining two point handles
     PE  (np, 2) int    pseudo edges: hierarchy only, no boundary condition
     CF  (nf, 3) int    cage faces (3-D cages), triangles of point handles
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._arrays import index_array
+from ._arrays import float_array, index_array
 from .errors import RigError
 
 
@@ -36,7 +37,9 @@ class Rig:
     bones : (nb, 2) int or None
         Bone edges ``BE`` (0-based joint indices). None means no bones.
     cage_edges : (ne, 2) int or None
-        Cage edges ``CE``, each joining two point handles.
+        Cage edges ``CE``, each joining two point handles. They may cross
+        here (a posed cage folds); weights refuse a crossing cage
+        (:meth:`check_cage_edges`).
     pseudo_edges : (np, 2) int or None
         Pseudo edges ``PE``: part of the hierarchy, no boundary condition.
     cage_faces : (nf, 3) int or None
@@ -75,7 +78,7 @@ class Rig:
     joint_names: tuple = field(default=None)
 
     def __post_init__(self):
-        C = np.asarray(self.joints, dtype=float)
+        C = float_array(self.joints, "joints", RigError)
         if C.ndim != 2 or C.shape[0] == 0:
             raise RigError(f"the rig is empty: joints must have shape (c, d) with c >= 1, got {C.shape}")
         if C.shape[1] not in (2, 3):
@@ -156,23 +159,100 @@ class Rig:
             return f"bone {self.joint_names[a]} -> {self.joint_names[b]}"
         return f"bone {int(e)} (joints {a} -> {b})"
 
+    def check_cage_edges(self, dim: int | None = None) -> None:
+        """Raise :class:`RigError` unless the cage edges, seen in ``dim`` dimensions, meet only at shared joints.
+
+        In 2-D a cage is one or more simple polygons: two cage edges may share
+        a joint, and meet only there. Edges that cross, touch (a joint on
+        another edge), run along each other or join the same two joints make
+        every method's weights wrong: mean value coordinates leave [0, 1] by
+        orders of magnitude, and the linear values two edges impose where
+        they meet disagree. The test is exact
+        (:func:`bbweights.geometry.segment_intersections`). Whether the edges
+        close into loops is for the methods to ask (mean value coordinates
+        do; an open chain of cage edges is a fine constraint for bbw).
+
+        Parameters
+        ----------
+        dim : {2, 3} or None
+            The dimension the rig is used in (a 3-column rig on a 2-D mesh
+            is seen in its first two columns); None: the rig's own. In 3-D
+            nothing is checked: segments in space meet only by accident, and
+            a 3-D cage is its faces (see
+            :func:`bbweights.methods.mvc.mean_value_weights`).
+
+        Raises
+        ------
+        RigError
+            Two cage edges that meet elsewhere than at a shared joint; the
+            message names the first pair (0-based edge and joint indices, as
+            the other rig messages) and counts the pairs.
+
+        Examples
+        --------
+        >>> square = [[0, 0], [1, 0], [1, 1], [0, 1]]
+        >>> Rig(joints=square, cage_edges=[[0, 1], [1, 2], [2, 3], [3, 0]]).check_cage_edges()
+        >>> Rig(joints=square, cage_edges=[[0, 1], [1, 3], [3, 2], [2, 0]]).check_cage_edges()  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        bbweights.errors.RigError: cage edges cross: cage edge 1 (joints 1 -> 3) and cage edge 3 (joints 2 -> 0) meet ...
+        """
+        from .geometry import segment_intersections
+
+        CE = self.cage_edges
+        if (self.dim if dim is None else dim) != 2 or len(CE) < 2:
+            return
+        pairs = segment_intersections(self.joints[:, :2], CE)
+        if len(pairs):
+            names = self.joint_names or tuple(str(j) for j in range(len(self.joints)))
+            i, j = (f"cage edge {int(e)} (joints {names[CE[e, 0]]} -> {names[CE[e, 1]]})" for e in pairs[0])
+            raise RigError(f"cage edges cross: {i} and {j} meet away from a shared joint ({len(pairs)} such "
+                           f"pair{'s' if len(pairs) > 1 else ''}); the cage must be one or more simple polygons")
+
     def handle_names(self) -> list[str]:
-        """Readable names of the weight columns, in column order."""
+        """The name of each weight column, in column order: the one name of a handle everywhere.
+
+        Figures, progress lines, ``bbw weights --json`` reports, ``bbw compare``
+        (its ``--handle N`` draws the column named ``handle N``), glTF joints and
+        Blender vertex groups all name a handle by this list. Every number in a
+        name counts from 0, as the arrays do: the weight column (``W[:, j]``,
+        the ``.dmat`` file's column ``j``, ``skin.joints[j]`` in glTF) and the
+        joints (rows of ``joints``, as in ``bones`` and every :class:`RigError`
+        message). A ``.tgf`` file numbers its joint lines from 1: joint ``j``
+        here is the ``.tgf``'s joint ``j + 1``.
+
+        * ``"handle 0 (point, joint 11)"``: column 0 is the point handle at joint 11;
+        * ``"handle 3 (bone, joints 1->3)"``: column 3 is the bone from joint 1
+          (the joint it turns about) to joint 3;
+        * ``"handle 3 (bones, joints 1->3, 1->4)"``: several bones grouped into one handle
+          (``bone_groups``).
+
+        With ``joint_names`` (a skeleton read from an asset) the names are the
+        asset's instead: a point handle is named by its joint, a bone handle by
+        the joint(s) its bones start from (``"Hips"``, ``"Spine/Spine1"``).
+
+        Returns
+        -------
+        list of str
+            ``n_handles`` names.
+
+        Examples
+        --------
+        >>> Rig(joints=[[0, 0], [1, 0], [2, 0], [5, 5]], bones=[[0, 1], [1, 2]]).handle_names()
+        ['handle 0 (point, joint 3)', 'handle 1 (bone, joints 0->1)', 'handle 2 (bone, joints 1->2)']
+        """
         if self.joint_names is not None:
             names = [self.joint_names[int(j)] for j in self.point_handles]
             for g in range(self.n_groups):
                 tails = np.unique(self.bones[self.bone_groups == g, 0])
                 names.append("/".join(self.joint_names[int(t)] for t in tails))
             return names
-        names = [f"point {int(j)}" for j in self.point_handles]
+        names = [f"handle {col} (point, joint {int(j)})" for col, j in enumerate(self.point_handles)]
+        p = len(names)
         for g in range(self.n_groups):
             es = np.flatnonzero(self.bone_groups == g)
-            if len(es) == 1:
-                e = int(es[0])
-                names.append(f"bone {e} ({int(self.bones[e, 0])}-{int(self.bones[e, 1])})")
-            else:
-                names.append("bones " + "+".join(str(int(e)) for e in es) + " ("
-                             + ", ".join(f"{int(self.bones[e, 0])}-{int(self.bones[e, 1])}" for e in es) + ")")
+            pairs = ", ".join(f"{int(self.bones[e, 0])}->{int(self.bones[e, 1])}" for e in es)
+            names.append(f"handle {p + g} ({'bone' if len(es) == 1 else 'bones'}, joints {pairs})")
         return names
 
     def subset(self, columns) -> "Rig":
@@ -196,7 +276,7 @@ class Rig:
         >>> rig = Rig(joints=[[0, 0], [1, 0], [2, 0], [5, 5]], bones=[[0, 1], [1, 2]])
         >>> sub = rig.subset([0, 2])
         >>> sub.joints.tolist(), sub.bones.tolist(), sub.handle_names()
-        ([[1.0, 0.0], [2.0, 0.0], [5.0, 5.0]], [[0, 1]], ['point 2', 'bone 0 (0-1)'])
+        ([[1.0, 0.0], [2.0, 0.0], [5.0, 5.0]], [[0, 1]], ['handle 0 (point, joint 2)', 'handle 1 (bone, joints 0->1)'])
         """
         m = self.n_handles
         cols = np.asarray(columns)
@@ -225,12 +305,12 @@ class Rig:
                    pseudo_edges=new[pe], cage_faces=new[cf], bone_groups=groups.ravel(), joint_names=names)
 
     def bone_parents(self) -> np.ndarray:
-        """(nb,) int: each bone's parent bone (the bone whose tip is its tail), -1 for roots."""
+        """(nb,) int: each bone's parent bone (the bone that ends at its start joint), -1 for roots."""
         BE = self.bones
         parent = np.full(len(BE), -1, dtype=np.int64)
-        tip_of = {int(tip): e for e, tip in enumerate(BE[:, 1])}
-        for e, tail in enumerate(BE[:, 0]):
-            parent[e] = tip_of.get(int(tail), -1)
+        ending_at = {int(end): e for e, end in enumerate(BE[:, 1])}
+        for e, start in enumerate(BE[:, 0]):
+            parent[e] = ending_at.get(int(start), -1)
         return parent
 
     def bone_samples(self, per_bone: int) -> tuple[np.ndarray, np.ndarray]:
@@ -345,7 +425,8 @@ def boundary_conditions(V: np.ndarray, rig: Rig, tol: float = 1e-6, warn_partial
     ------
     RigError
         A point handle farther than ``tol`` from every vertex (the message gives
-        the distance), a bone with no vertex on it, two handles on one vertex.
+        the distance), a bone with no vertex on it, two handles on one vertex,
+        2-D cage edges that cross (:meth:`Rig.check_cage_edges`).
 
     Examples
     --------
@@ -358,6 +439,7 @@ def boundary_conditions(V: np.ndarray, rig: Rig, tol: float = 1e-6, warn_partial
 
     V = np.asarray(V, dtype=float)
     C = _joints_in(V, rig)
+    rig.check_cage_edges(C.shape[1])
     scale = max(bounding_box_diagonal(np.vstack([V, C])), np.finfo(float).tiny)
     eps = tol * scale
     P, BE = rig.point_handles, rig.bones

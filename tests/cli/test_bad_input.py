@@ -1,4 +1,4 @@
-"""``bbw weights`` on bad input: exit status 2, one ``bbw: error:`` line, nothing written.
+"""Bad input to ``bbw weights`` (and to every other command): exit status 2, one ``bbw: error:`` line, nothing written.
 
 Every case builds its input in ``tmp_path`` and names the output ``out.dmat``
 there; the contract checked for each: exit status 2, exactly one line on
@@ -9,6 +9,10 @@ alone; without it, only progress lines may come before it.
 """
 from __future__ import annotations
 
+import builtins
+import errno
+import io
+import os
 import re
 from pathlib import Path
 
@@ -17,7 +21,8 @@ import pytest
 from click.testing import CliRunner
 
 from bbweights.cli import main
-from bbweights.io import read_matrix, write_mesh, write_tgf
+from bbweights.io import read_matrix, read_tgf, write_matrix, write_mesh, write_tgf
+from tests.conftest import shared_file
 
 from .test_cli import PROGRESS_LINE, sphere_surface, square_case, surface_case
 
@@ -162,7 +167,7 @@ def point_outside_3d_surface(d):
     # Every handle outside: nothing to weight (one handle outside of several gets a zero column instead).
     case = surface_case(d)
     write_tgf(d / "far.tgf", [[0., 0, 2], [0, 0, 3]])
-    return [case.mesh, "--handles", d / "far.tgf"], [r"far\.tgf", r"every handle lies outside", r"point 0"]
+    return [case.mesh, "--handles", d / "far.tgf"], [r"far\.tgf", r"every handle lies outside", r"handle 0 \(point, joint 0\)"]
 
 
 def points_on_one_vertex(d):
@@ -276,6 +281,29 @@ def domain_for_a_2d_mesh(d):
                                                                                 r"3-D triangle surfaces"]
 
 
+def _crossing_woody_cage(d, *method):
+    # woody-cage.tgf's polygon visited 2, 1, 0, 3, ..., 22 (0-based): edges 0 -> 3 and 22 -> 2 cross.
+    mesh, rig = shared_file("woody-cage.obj"), read_tgf(shared_file("woody-cage.tgf"))
+    order = np.array([2, 1, 0, *range(3, 23)])
+    write_tgf(d / "crossed.tgf", rig.joints, cage_edges=np.column_stack([order, np.roll(order, -1)]))
+    return [mesh, "--handles", d / "crossed.tgf", *method], [r"crossed\.tgf", r"cage edges cross",
+                                                             r"cage edge 2 \(joints 0 -> 3\) and cage edge 22"]
+
+
+def crossing_cage_mvc(d):
+    return _crossing_woody_cage(d, "--method", "mvc")
+
+
+def crossing_cage_bbw(d):
+    return _crossing_woody_cage(d)
+
+
+def duplicated_triangle_2d(d):
+    write_mesh(d / "dup.obj", UNIT_SQUARE_V, F=np.vstack([UNIT_SQUARE_F, [[0, 2, 1]]]))
+    return [d / "dup.obj", "--handles", corner_rig(d)], [r"dup\.obj", r"not manifold",
+                                                         r"element 2 \[0, 2, 1\] repeats element 0"]
+
+
 CASES = [missing_mesh, missing_rig, unknown_extension, malformed_obj, malformed_obj_face, binary_garbage_obj,
          obj_index_out_of_range,
          malformed_tgf, tgf_edge_out_of_range, nan_coordinate, nan_joint, degenerate_triangle, inverted_tet,
@@ -284,7 +312,7 @@ CASES = [missing_mesh, missing_rig, unknown_extension, malformed_obj, malformed_
          tetgen_switches_without_p, tetgen_help_switch, malformed_ply,
          unknown_weights_format, tets_to_a_surface_format, volume_overwrites_the_mesh,
          volume_weights_are_the_output, plane_soup, line_soup, infinite_coordinate_3d, empty_mesh_file,
-         rig_outside_a_soup, domain_for_a_2d_mesh]
+         rig_outside_a_soup, domain_for_a_2d_mesh, crossing_cage_mvc, crossing_cage_bbw, duplicated_triangle_2d]
 OUTPUT_NAME = {unknown_weights_format: "out.txt"}
 
 
@@ -355,3 +383,318 @@ def test_demo_output_folder_under_a_file(tmp_path):
     assert result.exit_code == 2
     assert result.stderr.splitlines() == [result.stderr.strip()]
     assert result.stderr.startswith("bbw: error:") and "file" in result.stderr
+
+
+# ---------------------------------------------------------------------- every command: the same contract
+# Each case builds its inputs in the folder and returns (the whole command line, regexes the error line must
+# match). The run must leave the folder as it found it: nothing written, replaced or left behind.
+def _square(d, scale: float = 1.0):
+    """The unit square of square_case (a mesh and a rig of 2 point handles and a bone), scaled."""
+    case = square_case(d)
+    if scale != 1.0:
+        write_mesh(case.mesh, case.V * scale, F=case.elements)
+        write_tgf(case.rig, np.asarray(case.joints) * scale, bones=case.bones)
+    return case
+
+
+def _deform_inputs(d, scale: float = 1.0):
+    """``--handles``, ``--weights`` and ``--pose`` (angles) of the square for ``bbw deform``."""
+    case = _square(d, scale)
+    n, m = len(case.V), 3
+    write_matrix(d / "w.dmat", np.full((n, m), 1 / m))
+    write_matrix(d / "pose.dmat", [[0.3]])
+    return case, ["--handles", case.rig, "--weights", d / "w.dmat"]
+
+
+# Click's usage errors: bad values, ranges, choices and paths, missing and unknown arguments.
+def usage_unknown_method(d):
+    case = _square(d)
+    return (["weights", case.mesh, "--handles", case.rig, "-o", d / "out.dmat", "--method", "nope"],
+            [r"Invalid value for '--method'", r"got 'nope'", r"see 'bbw weights --help'$"])
+
+
+def usage_order_0(d):
+    case = _square(d)
+    return (["weights", case.mesh, "--handles", case.rig, "-o", d / "out.dmat", "--order", "0"],
+            [r"'--order'", r"0 is not in the range"])
+
+
+def usage_order_7(d):
+    case = _square(d)
+    return (["weights", case.mesh, "--handles", case.rig, "-o", d / "out.dmat", "--order", "7"],
+            [r"'--order'", r"7 is not in the range"])
+
+
+def usage_output_is_a_folder(d):
+    case = _square(d)
+    (d / "folder.dmat").mkdir()
+    return ["weights", case.mesh, "--handles", case.rig, "-o", d / "folder.dmat"], [r"'--output'", r"is a directory"]
+
+
+def usage_mesh_is_a_folder(d):
+    case = _square(d)
+    (d / "shape.obj").mkdir()
+    return (["weights", d / "shape.obj", "--handles", case.rig, "-o", d / "out.dmat"],
+            [r"'MESH'", r"shape\.obj", r"is a directory"])
+
+
+def usage_missing_handles(d):
+    case = _square(d)
+    return ["weights", case.mesh, "-o", d / "out.dmat"], [r"Missing option '--handles'"]
+
+
+def usage_unknown_option(d):
+    case = _square(d)
+    return (["weights", case.mesh, "--handles", case.rig, "-o", d / "out.dmat", "--nope"],
+            [r"No such option.*--nope"])
+
+
+def usage_unknown_command(d):
+    return ["weight", "x.obj"], [r"No such command 'weight'", r"see 'bbw --help'$"]
+
+
+def usage_bad_solver(d):
+    case = _square(d)
+    return (["weights", case.mesh, "--handles", case.rig, "-o", d / "out.dmat", "--solver", "cplex"],
+            [r"'--solver'", r"'cplex'"])
+
+
+def usage_top_k_0(d):
+    case, args = _deform_inputs(d)
+    return ["deform", case.mesh, *args, "--pose", d / "pose.dmat", "-o", d / "out.obj", "--top-k", "0"], [
+        r"'--top-k'", r"0 is not in the range", r"see 'bbw deform --help'$"]
+
+
+def usage_empty_methods(d):
+    case = _square(d)
+    return ["compare", case.mesh, "--handles", case.rig, "--methods", ""], [r"'--methods'", r"comma-separated"]
+
+
+def usage_demo_output_is_a_file(d):
+    (d / "results").write_text("not a folder\n")
+    return ["demo", "-o", d / "results"], [r"'--output-dir'", r"results", r"is a file"]
+
+
+def usage_export_output_is_a_folder(d):
+    case, args = _deform_inputs(d)
+    (d / "out.glb").mkdir()
+    return ["export", case.mesh, *args, "-o", d / "out.glb"], [r"'--output'", r"is a directory"]
+
+
+def usage_rig_influences_0(d):
+    (d / "in.glb").write_bytes(b"")
+    return ["rig", d / "in.glb", "-o", d / "out.glb", "--influences", "0"], [r"'--influences'", r"0 is not in"]
+
+
+def usage_image_tolerance(d):
+    return (["image", d / "in.png", "--handles", d / "r.tgf", "--pose", d / "p.dmat", "-o", d / "out.png",
+             "--tolerance", "2"], [r"'--tolerance'", r"2\.0 is not in the range 0<=x<1"])
+
+
+def usage_view_port(d):
+    case = _square(d)
+    return ["view", case.mesh, "--handles", case.rig, "--port", "70000"], [r"'--port'", r"70000"]
+
+
+# Coordinates too large (or a shape too small) to compute with: one error naming the file and the
+# coordinates, not numpy's overflow warnings followed by an error about a symptom ("bone 0 has zero length").
+def huge_shape_weights(d):
+    case = _square(d, 1e200)
+    return (["weights", case.mesh, "--handles", case.rig, "-o", d / "out.dmat"],
+            [r"square\.obj: coordinates up to 1e\+200 \(vertex \d+\)", r"too large", r"scale the shape"])
+
+
+def huge_rig_weights(d):
+    case = _square(d)
+    write_tgf(case.rig, np.asarray(case.joints) * 1e200, bones=case.bones)
+    return (["weights", case.mesh, "--handles", case.rig, "-o", d / "out.dmat"],
+            [r"square\.tgf: coordinates up to 8\.5e\+199 \(joint \d\)", r"scale the shape and its rig"])
+
+
+def huge_woody_weights(d):
+    from bbweights.io import read_mesh
+
+    data = read_mesh(shared_file("woody.obj"))
+    rig = read_tgf(shared_file("woody.tgf"))
+    write_mesh(d / "woody.obj", data.vertices * 1e200, F=data.triangles)
+    write_tgf(d / "woody.tgf", rig.joints * 1e200, bones=rig.bones)
+    return (["weights", d / "woody.obj", "--handles", d / "woody.tgf", "-o", d / "out.dmat"],
+            [r"woody\.obj: coordinates up to 4\.03e\+202 \(vertex 44\)", r"scale the shape"])
+
+
+def huge_shape_compare(d):
+    case = _square(d, 1e200)
+    return ["compare", case.mesh, "--handles", case.rig], [r"square\.obj: coordinates up to 1e\+200"]
+
+
+def huge_shape_deform(d):
+    case, args = _deform_inputs(d, 1e200)
+    return (["deform", case.mesh, *args, "--pose", d / "pose.dmat", "-o", d / "out.obj"],
+            [r"square\.obj: coordinates up to 1e\+200"])
+
+
+def huge_shape_export(d):
+    case, args = _deform_inputs(d, 1e200)
+    return ["export", case.mesh, *args, "-o", d / "out.glb"], [r"square\.obj: coordinates up to 1e\+200"]
+
+
+def huge_shape_view(d):
+    case = _square(d, 1e200)
+    return ["view", case.mesh, "--handles", case.rig], [r"square\.obj: coordinates up to 1e\+200"]
+
+
+def tiny_shape_weights(d):
+    case = _square(d, 1e-60)
+    return (["weights", case.mesh, "--handles", case.rig, "-o", d / "out.dmat"],
+            [r"square\.obj: the shape spans only 1e-60", r"too small", r"scale the shape and its rig up"])
+
+
+USAGE_CASES = [usage_unknown_method, usage_order_0, usage_order_7, usage_output_is_a_folder, usage_mesh_is_a_folder,
+               usage_missing_handles, usage_unknown_option, usage_unknown_command, usage_bad_solver, usage_top_k_0,
+               usage_empty_methods, usage_demo_output_is_a_file, usage_export_output_is_a_folder,
+               usage_rig_influences_0, usage_image_tolerance, usage_view_port]
+COMMAND_CASES = [huge_shape_weights, huge_rig_weights, huge_woody_weights, huge_shape_compare, huge_shape_deform,
+                 huge_shape_export, huge_shape_view, tiny_shape_weights]
+
+
+def folder_state(folder: Path) -> dict:
+    """Every path under ``folder`` with what it is and its contents' size and time: to see that nothing changed."""
+    state = {}
+    for p in sorted(folder.rglob("*")):
+        st = p.lstat()
+        state[str(p.relative_to(folder))] = (p.is_symlink(), p.is_dir(), st.st_size, st.st_mtime_ns)
+    return state
+
+
+@pytest.mark.parametrize("case", USAGE_CASES + COMMAND_CASES, ids=[c.__name__ for c in USAGE_CASES + COMMAND_CASES])
+def test_bad_input_of_every_command(case, tmp_path):
+    args, patterns = case(tmp_path)
+    before = folder_state(tmp_path)
+    result = invoke([*args, "-q"])
+    check_error(result, tmp_path / "never-written", *patterns, quiet=True)
+    assert folder_state(tmp_path) == before
+
+
+def test_the_catalogue_keeps_its_cases():
+    """Bad inputs are added, never dropped: a catalogue smaller than today's (69 inputs) fails here."""
+    names = [c.__name__ for c in CASES + USAGE_CASES + COMMAND_CASES]
+    assert len(set(names)) == len(names)
+    assert len(CASES) >= 39 and len(USAGE_CASES) >= 16 and len(COMMAND_CASES) >= 8, (
+        len(CASES), len(USAGE_CASES), len(COMMAND_CASES))
+    assert len(names) + len(FULL_DISK_OUTPUTS) >= 69
+
+
+# ---------------------------------------------------------------------- writing: a full disk, symbolic links
+class _FullDiskFile:
+    """A file opened for writing on a full disk: every write fails with ENOSPC, as the kernel's would."""
+
+    def __init__(self, fh):
+        self._fh = fh
+
+    def write(self, data):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info):
+        self._fh.close()
+
+    def __getattr__(self, name):
+        return getattr(self._fh, name)
+
+
+@pytest.fixture
+def full_disk(monkeypatch):
+    """``full_disk(out)``: from now on the disk is full for ``out``: every file opened for writing in its folder
+    under a name holding its stem (its temporary files) fails to take data. Other files are written as usual."""
+    real_open = builtins.open
+
+    def fill(out: Path):
+        def fake_open(file, mode="r", *args, **kwargs):
+            fh = real_open(file, mode, *args, **kwargs)
+            if isinstance(file, (str, os.PathLike)) and set(mode) & set("wax+"):
+                path = Path(os.path.abspath(os.fspath(file)))
+                if path.parent == out.parent and out.stem in path.name:
+                    return _FullDiskFile(fh)
+            return fh
+
+        monkeypatch.setattr(builtins, "open", fake_open)
+        monkeypatch.setattr(io, "open", fake_open)  # pathlib's write_text opens through io.open
+
+    return fill
+
+
+FULL_DISK_OUTPUTS = ["out.dmat", "out.npy", "out.csv", "report.json", "out.obj", "out.glb"]
+
+
+@pytest.mark.parametrize("name", FULL_DISK_OUTPUTS)
+def test_a_full_disk_names_the_output_not_a_temporary_file(name, tmp_path, full_disk):
+    case, args = _deform_inputs(tmp_path)
+    out = tmp_path / name
+    command = {".obj": ["deform", case.mesh, *args, "--pose", tmp_path / "pose.dmat", "-o", out],
+               ".glb": ["export", case.mesh, *args, "-o", out],
+               ".json": ["weights", case.mesh, "--handles", case.rig, "-o", tmp_path / "w2.dmat", "--json", out]}
+    before = folder_state(tmp_path)
+    full_disk(out)
+    result = invoke([*command.get(out.suffix, ["weights", case.mesh, "--handles", case.rig, "-o", out]), "-q"])
+    line = check_error(result, out, quiet=True)
+    assert line == f"bbw: error: {out}: cannot write the file: No space left on device"
+    assert folder_state(tmp_path) == before
+
+
+def test_output_through_a_symbolic_link_writes_the_file_it_points_to(tmp_path):
+    case = _square(tmp_path)
+    (tmp_path / "real").mkdir()
+    target = tmp_path / "real" / "weights.dmat"
+    target.write_text("previous weights\n")
+    link = tmp_path / "w.dmat"
+    link.symlink_to(Path("real") / "weights.dmat")
+    dangling = tmp_path / "new.dmat"
+    dangling.symlink_to(Path("real") / "new-weights.dmat")
+    for out, written in ((link, target), (dangling, tmp_path / "real" / "new-weights.dmat")):
+        result = invoke(["weights", case.mesh, "--handles", case.rig, "-o", out, "-q"])
+        assert result.exit_code == 0, result.output
+        assert out.is_symlink() and out.resolve() == written
+        assert read_matrix(written).shape == (len(case.V), 3)
+    assert sorted(p.name for p in (tmp_path / "real").iterdir()) == ["new-weights.dmat", "weights.dmat"]
+
+
+# ---------------------------------------------------------------------- warnings that are right
+def test_a_pose_in_degrees_warns_that_angles_are_radians(tmp_path):
+    case, args = _deform_inputs(tmp_path)
+    write_matrix(tmp_path / "degrees.dmat", [[90.0]])
+    result = invoke(["deform", case.mesh, *args, "--pose", tmp_path / "degrees.dmat", "-o", tmp_path / "p.obj",
+                     "-q"])
+    assert result.exit_code == 0, result.output
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(f"bbw: warning: {tmp_path / 'degrees.dmat'}: bone 0 turns by 90 radians"), line
+    assert "pose angles are radians" in line and "1.5708 radians" in line
+    result = invoke(["deform", case.mesh, *args, "--pose", tmp_path / "pose.dmat", "-o", tmp_path / "p.obj", "-q"])
+    assert result.exit_code == 0 and result.stderr == "", result.output
+
+
+def test_numeric_warnings_of_a_failed_run_are_not_shown(tmp_path, monkeypatch):
+    """A numpy warning on the way to an error is dropped (the error says what is wrong); after a success it shows."""
+    import warnings
+
+    from bbweights.errors import RigError
+    from bbweights.rig import Rig
+
+    case = _square(tmp_path)
+    real = Rig.from_file
+
+    def overflowing(path, fail):
+        warnings.warn("overflow encountered in multiply", RuntimeWarning)
+        if fail:
+            raise RigError("bone 0 (joints 0 -> 1) has zero length")
+        return real(path)
+
+    for fail in (True, False):
+        monkeypatch.setattr(Rig, "from_file", staticmethod(lambda path, fail=fail: overflowing(path, fail)))
+        result = invoke(["weights", case.mesh, "--handles", case.rig, "-o", tmp_path / "w.dmat", "-q"])
+        lines = result.stderr.splitlines()
+        if fail:
+            assert result.exit_code == 2 and len(lines) == 1 and lines[0].startswith("bbw: error:"), lines
+        else:
+            assert result.exit_code == 0 and lines == ["bbw: warning: overflow encountered in multiply"], lines

@@ -140,7 +140,7 @@ def test_table_has_every_property_and_a_column_per_method(u_run):
         # A method that cannot take this rig (mvc: cages only) is a column of dashes.
         expected = ["-" if "skipped" in report[n] else f"{report[n][key]:,}" for n in names]
         assert table_row(result.stdout, label) == expected
-    assert "drawing point 1" in result.stderr and "wrote" in result.stderr
+    assert "drawing handle 1 (point, joint 1)" in result.stderr and "wrote" in result.stderr
 
 
 def test_json_figures_equal_direct_calls_on_separately_computed_weights(u_files, u_run):

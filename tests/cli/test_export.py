@@ -81,7 +81,7 @@ def test_export_of_a_tet_mesh_writes_its_surface(cube):
     attrs = primitive(doc, buffer)
     np.testing.assert_allclose(attrs["POSITION"], V)
     np.testing.assert_allclose(dense_weights(attrs, 3), top(W, 2), atol=1e-6)
-    assert [n["name"] for n in doc["nodes"][1:4]] == ["point 0", "point 1", "point 2"]
+    assert [n["name"] for n in doc["nodes"][1:4]] == ["handle 0 (point, joint 0)", "handle 1 (point, joint 1)", "handle 2 (point, joint 2)"]
 
 
 def test_help_lists_export():
@@ -130,3 +130,22 @@ def test_bad_input(case, quiet, cube):
     leftovers = [p.name for p in folder.iterdir()
                  if p != out and (p.suffix in (".glb", ".gltf", ".fbx") or "partial" in p.name or ".tmp" in p.name)]
     assert leftovers == []
+
+
+def test_dropped_weight_too_small_to_matter_is_zero(cube):
+    """A weight beyond --influences smaller than the file can hold (1e-10) drops nothing: 0%, and no warning."""
+    folder, V, T, W = cube
+    W = W.copy()
+    W[:, :2] /= W[:, :2].sum(axis=1, keepdims=True)
+    W[:, 2] = 0.0
+    W[1] = [0.5, 0.5 - 1e-10, 1e-10]  # three weights on vertex 1, the third below float32's resolution
+    write_matrix(folder / "w.dmat", W)
+    args = ["export", folder / "cube.mesh", "--handles", folder / "cube.tgf", "--weights", folder / "w.dmat",
+            "--influences", "2", "-q"]
+    result = invoke([*args, "-o", folder / "solved.glb"])
+    assert result.exit_code == 0 and result.stderr == "", result.output
+    assert "re-solved with 2 influences" in result.stdout
+    assert "would have dropped up to 0% of a vertex's weight" in result.stdout, result.stdout
+    result = invoke([*args, "-o", folder / "truncated.glb", "--truncate"])
+    assert result.exit_code == 0 and result.stderr == "", result.output
+

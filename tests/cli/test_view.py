@@ -49,6 +49,7 @@ def _run(*args):
     ("short weights", "the weights are 3 x 3 but"),
     ("bad host", "cannot serve on host '256.0.0.1'"),
     ("bad method", "Invalid value for '--method'"),
+    ("method for another rig", "method 'mvc' supports cages handles only, but the rig has points, bones"),
 ])
 def test_bad_input_is_one_line_before_serving(files, case, message, tmp_path):
     m, r, w = files["mesh"], files["rig"], files["weights"]
@@ -56,7 +57,8 @@ def test_bad_input_is_one_line_before_serving(files, case, message, tmp_path):
             "missing weights": [m, "--handles", r, "--weights", files["folder"] / "nope.dmat"],
             "short weights": [m, "--handles", r, "--weights", tmp_path / "short.dmat"],
             "bad host": [m, "--handles", r, "--weights", w, "--host", "256.0.0.1"],
-            "bad method": [m, "--handles", r, "--method", "nosuch"]}[case]
+            "bad method": [m, "--handles", r, "--method", "nosuch"],
+            "method for another rig": [m, "--handles", r, "--method", "mvc"]}[case]
     write_matrix(tmp_path / "short.dmat", np.full((3, 3), 1 / 3))
     result = _run("view", *args)
     assert result.exit_code == 2, result.output

@@ -1,6 +1,8 @@
 """Handle transforms of a rig and poses read from matrix files."""
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -75,3 +77,17 @@ def test_bad_pose_files(tmp_path, values, match):
     with pytest.raises(FormatError, match=match) as info:
         read_pose(path, MIXED)
     assert str(info.value).startswith(f"{path}: ")
+
+
+def test_angles_in_degrees_warn(tmp_path):
+    """A 2-D angle beyond two full turns is almost surely degrees: the pose is used, with a warning saying so."""
+    path = tmp_path / "degrees.dmat"
+    write_matrix(path, [[90.0], [-45.0]])
+    with pytest.warns(UserWarning, match=r"degrees\.dmat: bone 0 turns by 90 radians, 14\.3 full turns \(2 of 2 "
+                                         r"angles exceed 4 pi\): pose angles are radians.*1\.5708 radians"):
+        A = read_pose(path, MIXED)
+    np.testing.assert_allclose(A[2:], forward_kinematics(MIXED, [90.0, -45.0]), atol=1e-12)
+    write_matrix(path, [[4 * np.pi], [-2 * np.pi]])  # two full turns are still radians
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        read_pose(path, MIXED)

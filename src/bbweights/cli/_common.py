@@ -90,14 +90,27 @@ def about_file(exc: BBWError, path) -> BBWError:
 def handle_errors(fn):
     """Turn library errors into one line on stderr and exit status 2; warnings into one line each.
 
+    Our own warnings (UserWarning) are shown as they come. Numeric warnings
+    (RuntimeWarning: numpy's overflow, invalid value, division by zero) are
+    symptoms, not messages: they are held back and shown after a run that
+    succeeds, and dropped when the run ends in an error, whose line then says
+    what was wrong with the input.
+
     Unexpected exceptions (bugs) exit with status 1 and one line too; set
     ``BBW_DEBUG=1`` to see their traceback.
     """
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        held: list[str] = []
+
         def show_warning(message, category, filename, lineno, file=None, line=None):
-            click.echo(f"bbw: warning: {one_line(message)}", err=True)
+            text = f"bbw: warning: {one_line(message)}"
+            if issubclass(category, RuntimeWarning):
+                if text not in held:
+                    held.append(text)
+            else:
+                click.echo(text, err=True)
 
         # A fresh filter state per run: a warning seen in an earlier run (the test
         # runner calls main() many times in one process) is shown again.
@@ -105,7 +118,7 @@ def handle_errors(fn):
             warnings.simplefilter("default", UserWarning)
             warnings.showwarning = show_warning
             try:
-                return fn(*args, **kwargs)
+                result = fn(*args, **kwargs)
             except BBWError as exc:
                 click.echo(f"bbw: error: {one_line(exc)}", err=True)
                 sys.exit(2)
@@ -123,8 +136,57 @@ def handle_errors(fn):
                 click.echo(f"bbw: internal error ({type(exc).__name__}: {one_line(exc)}); rerun with "
                            "BBW_DEBUG=1 for the traceback and please report it", err=True)
                 sys.exit(1)
+            for text in held:
+                click.echo(text, err=True)
+            return result
 
     return wrapper
+
+
+class UsageLine(click.UsageError):
+    """A click usage error (bad option value, missing argument, unknown option) shown as one line.
+
+    ``bbw: error: <click's message>; see 'bbw weights --help'`` on stderr, exit
+    status 2, as the library's errors are shown (:func:`handle_errors`).
+    """
+
+    def __init__(self, error: click.UsageError):
+        message = one_line(error.format_message()).rstrip(".")
+        if error.ctx is not None:
+            message += f"; see '{error.ctx.command_path} --help'"
+        super().__init__(message, error.ctx)
+
+    def show(self, file=None) -> None:
+        click.echo(f"bbw: error: {self.message}", err=True)
+
+
+class OneLineUsageGroup(click.Group):
+    """A click group whose usage errors, and those of its subcommands, are one ``bbw: error:`` line.
+
+    Click raises them while parsing the group's arguments (``make_context``)
+    or choosing and parsing a subcommand (``invoke``); both become
+    :class:`UsageLine`. ``bbw`` alone still prints the help.
+    """
+
+    @staticmethod
+    def _shown_as_is(exc: click.UsageError) -> bool:
+        return isinstance(exc, (UsageLine, getattr(click.exceptions, "NoArgsIsHelpError", UsageLine)))
+
+    def make_context(self, info_name, args, parent=None, **extra):
+        try:
+            return super().make_context(info_name, args, parent=parent, **extra)
+        except click.UsageError as exc:
+            if self._shown_as_is(exc):
+                raise
+            raise UsageLine(exc) from exc
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except click.UsageError as exc:
+            if self._shown_as_is(exc):
+                raise
+            raise UsageLine(exc) from exc
 
 
 class StagedOutputs:
@@ -135,6 +197,8 @@ class StagedOutputs:
     context manager: temporary files left when the block exits (by an error)
     are removed. Targets are moved in the order they were staged, so stage the
     main output last: it then exists only if everything else was written.
+    A target that is a symbolic link is written where the link points, and the
+    link stays. Errors name the target as given, never a temporary file.
     """
 
     def __init__(self):
@@ -143,26 +207,45 @@ class StagedOutputs:
     def path(self, target) -> str:
         """A temporary path beside ``target`` with its extension (writers pick the format by it)."""
         target = os.fspath(target)
-        folder, name = os.path.split(os.path.abspath(target))
+        # Beside the file a symbolic link points to, so that the move replaces that file, not the link.
+        folder, name = os.path.split(os.path.realpath(target))
         root, ext = os.path.splitext(name)
-        tmp = os.path.join(folder, f".{root[:100]}.bbw-{uuid.uuid4().hex[:12]}.partial{ext}")
+        # The user's name is cut so that the unique part survives writers that cut their own
+        # temporary names (bbweights.io cuts at 100 characters).
+        tmp = os.path.join(folder, f".{root[:60]}.bbw-{uuid.uuid4().hex[:12]}.partial{ext}")
         self._staged.append((tmp, target))
         return tmp
 
+    @staticmethod
+    def _named(text: str, tmp: str, target: str) -> str:
+        """``text`` with ``tmp`` and any temporary file a writer derived from it replaced by ``target``."""
+        folder, name = os.path.split(tmp)
+        unique = name[name.rindex(".bbw-"):name.rindex(".partial")]
+        sep = re.escape(os.sep)
+        temporary = (re.escape(folder + os.sep) + rf"[^{sep}'\"\n]*?" + re.escape(unique)
+                     + rf"\.partial[^{sep}\s'\":]*")
+        return re.sub(temporary, lambda _: target, text)
+
     def write(self, target, write: Callable[[str], None]) -> None:
-        """Run ``write(temporary_path)`` for ``target``; errors name ``target``, not the temporary file."""
+        """Run ``write(temporary_path)`` for ``target``; errors name ``target``, not a temporary file."""
         from ..errors import FormatError
 
         tmp = self.path(target)
+        target = os.fspath(target)
         try:
             write(tmp)
         except FormatError as exc:
-            if exc.path != tmp:
+            # Writers that are atomic themselves report their own temporary file, named after ours.
+            if exc.path is None or self._named(os.fspath(exc.path), tmp, target) != target:
                 raise
             text = str(exc)
-            prefix = f"{tmp}:{exc.line}: " if exc.line is not None else f"{tmp}: "
-            raise FormatError(text[len(prefix):] if text.startswith(prefix) else text, os.fspath(target),
-                              exc.line) from exc
+            prefix = f"{exc.path}:{exc.line}: " if exc.line is not None else f"{exc.path}: "
+            text = text[len(prefix):] if text.startswith(prefix) else text
+            raise FormatError(self._named(text, tmp, target), target,
+                              exc.line if exc.path == tmp else None) from exc
+        except OSError as exc:  # a writer's own (a full disk while a figure is saved, ...)
+            raise FormatError(f"cannot write the file: {self._named(str(exc.strerror or exc), tmp, target)}",
+                              target) from exc
 
     def move_last(self, target) -> None:
         """Commit ``target`` after every other staged file (the main output, once the others exist)."""
@@ -170,12 +253,12 @@ class StagedOutputs:
         self._staged = [e for e in self._staged if e[1] != key] + [e for e in self._staged if e[1] == key]
 
     def commit(self) -> None:
-        """Move every staged file onto its target."""
+        """Move every staged file onto its target (onto the file a symbolic link points to)."""
         from ..errors import FormatError
 
         for tmp, target in self._staged:
             try:
-                os.replace(tmp, target)
+                os.replace(tmp, os.path.realpath(target))
             except OSError as exc:
                 raise FormatError(f"cannot write the file: {exc.strerror or exc}", target) from exc
         self._staged = []
@@ -234,23 +317,88 @@ def check_output_paths(named, inputs: dict) -> None:
         seen[key] = flag
 
 
+# Weights are computed from squared lengths, areas and volumes and their products, which overflow
+# double precision for coordinates from about 1e53 (a 2-D mesh; tet meshes hold to about 1e75) and
+# underflow for 2-D meshes spanning less than about 1e-52; these limits leave a wide margin (and keep
+# coordinates within a glTF file's float32).
+COORDINATE_LIMIT = 1e30
+
+
+def check_coordinates(points, path, what: str, extent: bool = False) -> None:
+    """Refuse coordinates too large (or, with ``extent``, a shape too small) to compute weights with.
+
+    Parameters
+    ----------
+    points : (n, d) float
+        Coordinates (a mesh's vertices, a rig's joints); any NaN or infinity: nothing is checked.
+    path : str
+        The file they were read from, for the message.
+    what : str
+        ``"vertex"`` (a mesh: MeshError) or ``"joint"`` (a rig: RigError).
+    extent : bool
+        Also refuse points spanning less than ``1 / COORDINATE_LIMIT`` (but more than 0).
+
+    Raises
+    ------
+    MeshError, RigError
+        Naming the file, the largest coordinate and its vertex or joint, and the remedy.
+    """
+    import numpy as np
+
+    from ..errors import MeshError, RigError
+
+    X = np.asarray(points, dtype=float)
+    if X.size == 0 or not np.isfinite(X).all():  # NaN and infinity are the readers' to report
+        return
+    error = RigError if what == "joint" else MeshError
+    A = np.abs(X).max(axis=1)
+    i = int(np.argmax(A))
+    limit = f"{COORDINATE_LIMIT:.0e}".replace("e+", "e")
+    if A[i] > COORDINATE_LIMIT:
+        raise error(f"{path}: coordinates up to {A[i]:.3g} ({what} {i}) are too large to compute weights with "
+                    f"(beyond {limit}, squared lengths, areas and volumes overflow): scale the shape and its rig down")
+    span = float(np.ptp(X, axis=0).max())
+    if extent and 0 < span < 1 / COORDINATE_LIMIT:
+        raise error(f"{path}: the shape spans only {span:.3g}, too small to compute weights with (below "
+                    f"{1 / COORDINATE_LIMIT:.0e}, squared lengths, areas and volumes underflow): scale the shape "
+                    "and its rig up")
+
+
+def read_rig(rig_path: str):
+    """The :class:`~bbweights.rig.Rig` of ``--handles``, errors naming the file, coordinates checked first.
+
+    Raises
+    ------
+    FormatError, RigError
+        An unreadable or malformed file, a bad rig, coordinates too large to
+        compute with (before the rig's own checks, which they would upset).
+    """
+    from ..errors import RigError
+    from ..io.tgf import read_tgf
+    from ..rig import Rig
+
+    check_coordinates(read_tgf(rig_path).joints, rig_path, "joint")
+    try:
+        return Rig.from_file(rig_path)
+    except RigError as exc:
+        raise about_file(exc, rig_path)
+
+
 def read_shape_and_rig(mesh: str, rig_path: str, remesh: bool = False):
     """``(MeshData, Rig)`` from the command line's MESH and ``--handles``, rig errors naming the file.
 
     Raises
     ------
     FormatError, MeshError, RigError, InputError
-        Unreadable files, a bad rig (with ``rig_path``), ``remesh`` on a 3-D mesh.
+        Unreadable files, coordinates too large or a shape too small to
+        compute with, a bad rig (with ``rig_path``), ``remesh`` on a 3-D mesh.
     """
-    from ..errors import InputError, RigError
+    from ..errors import InputError
     from ..io import read_mesh
-    from ..rig import Rig
 
     data = read_mesh(mesh)
-    try:
-        rig = Rig.from_file(rig_path)
-    except RigError as exc:
-        raise about_file(exc, rig_path)
+    check_coordinates(data.vertices, mesh, "vertex", extent=True)
+    rig = read_rig(rig_path)
     if remesh and data.dim == 3:
         raise InputError(f"--remesh applies to 2-D triangle meshes only, but {mesh} is 3-D")
     return data, rig

@@ -93,10 +93,12 @@ def _rig_summary(rig) -> str:
               help="Write the figures as JSON: {method: {energy, min_weight, ...}}; a skipped method maps "
                    "to {\"skipped\": reason}; n/a is null.")
 @click.option("--figure", "figure_path", type=click.Path(dir_okay=False),
-              help="Draw one handle's weight under each method (.png, .pdf or .svg).")
+              help="Draw one handle's weight under each method (.png, .pdf or .svg), on the scale 0 to 1 "
+                   "(below 0 orange, above 1 magenta).")
 @click.option("--handle", "handle", type=click.IntRange(min=0), default=None,
-              help="The weight column the figure shows (0-based, the rig's order: point handles, then "
-                   "bones). Default 0.")
+              help="The handle the figure shows: N is weight column N, named 'handle N (...)' in figures "
+                   "and reports (0-based, as the columns: point handles in joint order, then bones in edge "
+                   "order; joints count from 0 too, where the .tgf file counts from 1). Default 0.")
 @click.option("--remesh", is_flag=True, help="2-D: re-triangulate around the handles, keeping the vertices.")
 @click.option("--samples-per-bone", type=click.IntRange(0, 1000), default=10, show_default=True,
               help="3-D surfaces: points embedded along each bone when tetrahedralizing.")
@@ -124,7 +126,7 @@ def compare(mesh, rig_path, methods, json_path, figure_path, handle, remesh, sam
       seconds             each method's own solve
     """
     from ..analysis import compare_methods
-    from ..domain import check_tetgen_switches
+    from ..domain import MeshingOptions, check_tetgen_switches
     from ..errors import InputError, MeshError, RigError
     from ..methods import get_method
 
@@ -146,8 +148,8 @@ def compare(mesh, rig_path, methods, json_path, figure_path, handle, remesh, sam
     check_domain_options(data, mesh, domain, resolution)
     handle = 0 if handle is None else handle
     if handle >= rig.n_handles:
-        raise InputError(f"--handle {handle}: the rig has {rig.n_handles} handles (columns 0 to "
-                         f"{rig.n_handles - 1})")
+        raise InputError(f"--handle {handle}: the rig has {rig.n_handles} handles, numbered 0 to "
+                         f"{rig.n_handles - 1}")
     for name in methods or ():
         try:
             get_method(name).check(rig)
@@ -156,9 +158,9 @@ def compare(mesh, rig_path, methods, json_path, figure_path, handle, remesh, sam
 
     rep = Reporter(quiet)
     try:
-        comparison = compare_methods(data, rig, methods, remesh=remesh, switches=switches,
-                                     samples_per_bone=samples_per_bone, domain=domain, resolution=resolution,
-                                     stage=rep.stage, progress=rep.progress)
+        meshing = MeshingOptions(remesh=remesh, switches=switches, samples_per_bone=samples_per_bone, domain=domain,
+                                 resolution=resolution)
+        comparison = compare_methods(data, rig, methods, meshing=meshing, stage=rep.stage, progress=rep.progress)
     except MeshError as exc:
         raise about_file(exc, mesh)
     except RigError as exc:

@@ -5,7 +5,8 @@ from pathlib import Path
 
 import click
 
-from ._common import Reporter, StagedOutputs, about_file, check_output_paths, handle_errors, quiet_option
+from ._common import (Reporter, StagedOutputs, check_coordinates, check_output_paths, handle_errors, quiet_option,
+                      read_rig)
 
 
 def _check_paths(mesh: str, inputs: dict, output: str) -> None:
@@ -62,10 +63,9 @@ def deform(mesh, rig_path, weights_path, animation, seconds, pose_path, skinning
     import numpy as np
 
     from ..deform import DualQuaternionSkinning, LinearBlendSkinning, read_pose
-    from ..errors import InputError, RigError
+    from ..errors import InputError
     from ..io import read_matrix, read_mesh, write_mesh
-    from ..io.mesh import _format_for
-    from ..rig import Rig
+    from ..io.mesh import format_for
 
     if Path(mesh).suffix.lower() in (".glb", ".gltf"):
         given = [flag for flag, value in (("--handles", rig_path), ("--weights", weights_path),
@@ -88,10 +88,8 @@ def deform(mesh, rig_path, weights_path, animation, seconds, pose_path, skinning
                         "the pose file": pose_path}, output)
     rep = Reporter(quiet)
     data = read_mesh(mesh)
-    try:
-        rig = Rig.from_file(rig_path)
-    except RigError as exc:
-        raise about_file(exc, rig_path)
+    check_coordinates(data.vertices, mesh, "vertex")
+    rig = read_rig(rig_path)
     W = read_matrix(weights_path)
     n, m = len(data.vertices), rig.n_handles
     if W.shape[0] != n:
@@ -123,7 +121,7 @@ def deform(mesh, rig_path, weights_path, animation, seconds, pose_path, skinning
         U = np.column_stack([U, data.vertices[:, d:]])  # a flat mesh keeps its plane's z
 
     F, T = data.triangles, data.tetrahedra
-    if len(T) and not _format_for(output).tetrahedra:
+    if len(T) and not format_for(output).tetrahedra:
         if not len(F):
             from ..geometry import boundary_faces
 

@@ -5,11 +5,20 @@ from pathlib import Path
 
 import click
 
-from ._common import Reporter, StagedOutputs, about_file, check_output_paths, handle_errors, quiet_option
+from ._common import (Reporter, StagedOutputs, check_coordinates, check_output_paths, handle_errors, quiet_option,
+                      read_rig)
 
 # bbweights.io.gltf's names, repeated so that ``bbw --help`` imports no numpy.
 GLTF_EXTENSIONS = (".glb", ".gltf")
 WEIGHT_TYPES = ("unsigned_short", "unsigned_byte", "float")
+# A share of a vertex's weight below this is below what the file can store (float32 at best, 6e-8 apart
+# near 1): dropping it drops nothing, and it is shown as 0.
+DROPPED_TOLERANCE = 1e-9
+
+
+def _percent(fraction: float) -> str:
+    """A share of a vertex's weight as a percentage, ``0%`` below :data:`DROPPED_TOLERANCE`."""
+    return "0%" if fraction < DROPPED_TOLERANCE else f"{100 * fraction:.3g}%"
 
 
 def _check_paths(mesh: str, rig_path: str, weights_path: str, output: str) -> None:
@@ -53,10 +62,9 @@ def export(mesh, rig_path, weights_path, output, influences, truncate, weight_ty
     mesh lies in z = 0. The file passes the Khronos glTF-Validator and imports into Blender with one
     vertex group per handle.
     """
-    from ..errors import InputError, RigError
+    from ..errors import InputError
     from ..io import read_matrix, read_mesh
     from ..io.gltf import write_gltf
-    from ..rig import Rig
 
     if influences < 1:
         raise InputError(f"--influences must be at least 1, got {influences}")
@@ -64,10 +72,8 @@ def export(mesh, rig_path, weights_path, output, influences, truncate, weight_ty
     rep = Reporter(quiet)
     rep.stage(f"reading {mesh}, {rig_path} and {weights_path}")
     data = read_mesh(mesh)
-    try:
-        rig = Rig.from_file(rig_path)
-    except RigError as exc:
-        raise about_file(exc, rig_path)
+    check_coordinates(data.vertices, mesh, "vertex", extent=not truncate)  # weights may be re-solved on it
+    rig = read_rig(rig_path)
     W = read_matrix(weights_path)
     n, m = len(data.vertices), rig.n_handles
     if W.shape != (n, m):
@@ -85,10 +91,10 @@ def export(mesh, rig_path, weights_path, output, influences, truncate, weight_ty
             result=write_gltf(tmp, V, F, W, rig, influences=influences, weight_type=weight_type)))
         staged.commit()
     r = written["result"]
-    if r.max_dropped > 1e-9:
+    if r.max_dropped >= DROPPED_TOLERANCE:
         import warnings
 
-        warnings.warn(f"keeping the {r.influences} largest weights dropped up to {100 * r.max_dropped:.3g}% of a "
+        warnings.warn(f"keeping the {r.influences} largest weights dropped up to {_percent(r.max_dropped)} of a "
                       "vertex's weight (re-solve without --truncate, or raise --influences)", UserWarning,
                       stacklevel=2)
     rep.done(f"{output}: {len(r.vertices)} vertices, {r.triangles} triangles, {len(r.joints)} joints, "
@@ -104,8 +110,8 @@ def _resolved(data, rig, W, influences: int, rep):
     domain = load_domain(data, rig, stage=rep.stage)
     columns, _, conditions = domain_conditions(domain)
     Wm = W if columns is None else W[:, columns]
-    lim = limit_support(domain, conditions, influences, mesh_weights=Wm, k=2, columns=columns,
+    lim = limit_support(domain, conditions, influences, mesh_weights=Wm, order=2, columns=columns,
                         n_columns=rig.n_handles, progress=rep.progress)
     note = (f"; re-solved with {influences} influences (energy {lim.energy:.6g}; keeping the largest weights would "
-            f"have dropped up to {100 * lim.dropped_max:.3g}% of a vertex's weight)")
+            f"have dropped up to {_percent(lim.dropped_max)} of a vertex's weight)")
     return lim.weights, note

@@ -6,7 +6,7 @@ from pathlib import Path
 import click
 
 from ._common import (MethodName, Reporter, StagedOutputs, about_file, check_output_paths, handle_errors,
-                      plain_message, quiet_option)
+                      plain_message, quiet_option, read_rig)
 
 
 def _background(value: str) -> str:
@@ -86,16 +86,12 @@ def image(picture, rig_path, pose_path, output, weights_figure, before_after, me
     from ..deform import read_pose
     from ..deform.image import ImageDeformer, read_png, write_png
     from ..errors import MeshError, RigError
-    from ..rig import Rig
 
     background = _background(background)
     _check_paths(picture, rig_path, pose_path, [("-o", output), ("--weights-figure", weights_figure),
                                                 ("--before-after", before_after)])
     img = read_png(picture)
-    try:
-        rig = Rig.from_file(rig_path)
-    except RigError as exc:
-        raise about_file(exc, rig_path)
+    rig = read_rig(rig_path)
     transforms = read_pose(pose_path, rig, dim=2)
 
     rep = Reporter(quiet)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import click
@@ -145,7 +146,8 @@ def rig(asset, output, method, influences, exclude, domain, resolution, samples_
             written.append(figure_path)
         # The asset last, written in place atomically (with a .gltf's own .bin beside it, named after it).
         t = time.perf_counter()
-        rebound = rb.write(output, weight_type=weight_type)
+        # -o through a symbolic link replaces the file the link points to; the link stays.
+        rebound = rb.write(os.path.realpath(output) if os.path.islink(output) else output, weight_type=weight_type)
         rb.timings["write"] = time.perf_counter() - t
         if rebound.buffer_path:
             written.insert(1, rebound.buffer_path)

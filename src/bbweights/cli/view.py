@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import click
 
-from ._common import MethodName, Reporter, about_file, check_domain_options, domain_options, handle_errors, quiet_option
+from ._common import (MethodName, Reporter, about_file, check_coordinates, check_domain_options, domain_options,
+                      handle_errors, quiet_option, read_rig)
 
 
 @click.command()
@@ -14,7 +15,8 @@ from ._common import MethodName, Reporter, about_file, check_domain_options, dom
               help="Weights of MESH's vertices (.dmat, .npy or .csv, one column per handle); "
                    "computed with --method when left out.")
 @click.option("--method", type=MethodName(), default="bbw", show_default=True,
-              help="Weight method when --weights is left out (the page can switch it).")
+              help="Weight method when --weights is left out (the page can switch to any method that "
+                   "applies to the rig).")
 @click.option("--skinning", type=click.Choice(["lbs", "dqs"]), default="lbs", show_default=True,
               help="Initial skinning type: linear blend or dual quaternion.")
 @click.option("--host", default="127.0.0.1", show_default=True,
@@ -36,7 +38,6 @@ def view(mesh, rig_path, weights_path, method, skinning, host, port, domain, res
 
     from ..errors import InputError, MeshError, RigError
     from ..io import read_matrix, read_mesh
-    from ..rig import Rig
     from ..viz.viewer import Viewer
 
     # Inputs are read and checked before anything is served.
@@ -44,13 +45,11 @@ def view(mesh, rig_path, weights_path, method, skinning, host, port, domain, res
         if path is not None and not Path(path).is_file():
             raise InputError(f"{flag} {path}: no such file")
     data = read_mesh(mesh)
+    check_coordinates(data.vertices, mesh, "vertex", extent=True)
     check_domain_options(data, mesh, domain, resolution)
     if weights_path is not None and (domain != "auto" or resolution is not None):
         raise InputError("--domain and --resolution choose how weights are computed; with --weights they are read")
-    try:
-        rig = Rig.from_file(rig_path)
-    except RigError as exc:
-        raise about_file(exc, rig_path)
+    rig = read_rig(rig_path)
     W = None
     if weights_path is not None:
         W = read_matrix(weights_path)

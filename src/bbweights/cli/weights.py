@@ -120,11 +120,12 @@ def _check_outputs(mesh: str, rig_path: str, output: str, volume: str | None, js
               help="The rig: a .tgf file of point handles, bones and cage edges.")
 @click.option("--method", type=MethodName(), default="bbw", show_default=True,
               help="Weight method: see 'bbw methods' for the list.")
-@click.option("--order", "k", type=click.IntRange(2, 3), default=None,
+@click.option("--order", type=click.IntRange(2, 3), default=None,
               help="Energy order for methods that take one (2 biharmonic, the default; 3 triharmonic).")
 @click.option("--partition-of-unity", is_flag=True,
               help="Methods that take it (bbw): solve one coupled problem with sum_j w_j = 1 as a constraint.")
-@click.option("--raw", is_flag=True, help="Write the per-handle solutions before row normalization.")
+@click.option("--raw", is_flag=True, help="Write the per-handle solutions before row normalization (with "
+              "--constraints: solved per handle, the constraints holding in them).")
 @click.option("--remesh", is_flag=True, help="2-D: re-triangulate around the handles, keeping the vertices.")
 @click.option("--samples-per-bone", type=click.IntRange(0, 1000), default=10, show_default=True,
               help="3-D surfaces: points embedded along each bone when tetrahedralizing.")
@@ -139,14 +140,18 @@ def _check_outputs(mesh: str, rig_path: str, output: str, volume: str | None, js
               help="A JSON file of extra constraints (fixed rows, bounds, linear equalities and "
                    "inequalities; vertex indices of MESH): see the README.")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="Weights file: .dmat, .npy or .csv (one row per vertex of MESH, one column per handle).")
+              help="Weights file: .dmat, .npy or .csv (one row per vertex of MESH, one column per handle: "
+                   "column j, counted from 0, is 'handle j').")
 @click.option("--volume", type=click.Path(dir_okay=False),
               help="Also write the volume mesh the weights were computed on (.mesh, .msh, .vtk or .vtu "
                    "for tetrahedra) and its weights beside it (same name, .dmat).")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False), help="Write a JSON report.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False),
+              help="Write a JSON report; its handle_names name each column as figures, bbw compare and "
+                   "glTF joints do: 'handle 0 (point, joint 11)', 'handle 3 (bone, joints 1->3)' (counted "
+                   "from 0; a .tgf file counts its joints from 1).")
 @quiet_option
 @handle_errors
-def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_per_bone, switches, domain,
+def weights(mesh, rig_path, method, order, partition_of_unity, raw, remesh, samples_per_bone, switches, domain,
             resolution, solver, power, constraints_path, output, volume, json_path, quiet):
     """Compute weights of the handles in RIG on MESH.
 
@@ -168,16 +173,18 @@ def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_
     from ..methods import get_method
 
     spec = get_method(method)
-    refused = [flag for flag, bad in (("--partition-of-unity", partition_of_unity and not spec.partition_of_unity),
-                                      ("--raw", raw and not spec.normalizes),
-                                      (f"--order {k}", k is not None and k not in spec.orders),
-                                      (f"--solver {solver}", solver != "pdas" and not spec.qp),
-                                      (f"--power {power:g}" if power is not None else "",
-                                       power is not None and "power" not in spec.options)) if bad]
+    options = {"power": power} if power is not None else {}
+    # The method's own rules (Method.refusals, which compute_weights applies too), named by this command's
+    # options; --raw is this command's own.
+    refusals = spec.refusals(order, partition_of_unity, solver, options)
+    flags = {"partition_of_unity": "--partition-of-unity", "order": f"--order {order}", "solver": f"--solver {solver}",
+             "options": f"--power {power:g}" if power is not None else ""}
+    refused = [flags[a] for a in ("partition_of_unity",) if a in refusals]
+    refused += ["--raw"] if raw and not spec.normalizes else []
+    refused += [flags[a] for a in ("order", "solver", "options") if a in refusals]
     if refused:
         raise InputError(f"{' and '.join(refused)} do{'' if len(refused) > 1 else 'es'} not apply to "
                          f"--method {method}")
-    options = {"power": power} if power is not None else {}
     if power is not None:
         from ..methods.shepard import check_power
 
@@ -190,11 +197,14 @@ def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_
         from ..methods.constraints import WeightConstraints
 
         constraints = WeightConstraints.from_file(constraints_path)
-        refused = [f for f in constraints.families() if f not in spec.constraints]
-        if refused:
-            raise InputError(f"--constraints: method {method} does not take {' or '.join(refused)} constraints "
-                             f"(it takes: {', '.join(spec.constraints) or 'none'})")
-    from ..domain import check_tetgen_switches
+        why = spec.refusals(constraints=constraints).get("constraints")
+        if why:
+            raise InputError(f"--constraints: {why}")
+        if raw and "normalize" in spec.options:
+            # The constraints hold in what is written: with --raw the per-handle solutions, without it the
+            # normalized weights, solved together (which --raw spares).
+            options["normalize"] = False
+    from ..domain import MeshingOptions, check_tetgen_switches
 
     try:
         check_tetgen_switches(switches)
@@ -209,10 +219,11 @@ def weights(mesh, rig_path, method, k, partition_of_unity, raw, remesh, samples_
     rep = Reporter(quiet)
     t0 = time.perf_counter()
     try:
-        rw = compute_weights(data, rig, method=method, k=k, partition_of_unity=partition_of_unity,
-                             remesh=remesh, switches=switches, samples_per_bone=samples_per_bone, domain=domain,
-                             resolution=resolution, solver=solver, options=options, constraints=constraints,
-                             progress=rep.progress, stage=rep.stage)
+        meshing = MeshingOptions(remesh=remesh, switches=switches, samples_per_bone=samples_per_bone, domain=domain,
+                                 resolution=resolution)
+        rw = compute_weights(data, rig, method=method, meshing=meshing, order=order,
+                             partition_of_unity=partition_of_unity, solver=solver, options=options,
+                             constraints=constraints, progress=rep.progress, stage=rep.stage)
     except MeshError as exc:
         raise about_file(exc, mesh)
     except RigError as exc:

@@ -2,10 +2,14 @@
 
 Weight columns are the point handles in joint order, then the bones in edge
 order (see :mod:`bbweights.rig`); a pose has the same order, ``(m, d, d+1)``.
+Bone rotations are relative to the parent bone and turn each bone about its
+start joint ``BE[e, 0]`` (Blender's head; see :mod:`.kinematics` for the
+words); angles are radians, counter-clockwise with y up.
 """
 from __future__ import annotations
 
 import os
+import warnings
 
 import numpy as np
 
@@ -24,8 +28,10 @@ def handle_transforms(rig: Rig, rotations=None, translations=None, *, point_tran
     rig : Rig
         The handles.
     rotations : (nb, 4), (nb, d, d), (nb,) float or None
-        Relative bone rotations, as :func:`forward_kinematics` takes them.
-        None means every bone keeps its rest orientation.
+        Relative bone rotations about each bone's start joint, as
+        :func:`forward_kinematics` takes them: quaternions ``x y z w``,
+        rotation matrices, or (2-D) angles in radians, counter-clockwise with
+        y up. None means every bone keeps its rest orientation.
     translations : (p, d) or (m, d) float or None
         ``(p, d)``: translations of the point handles. ``(m, d)``: one row per
         weight column, the point handles' translations then each bone's extra
@@ -50,7 +56,7 @@ def handle_transforms(rig: Rig, rotations=None, translations=None, *, point_tran
     Examples
     --------
     >>> rig = Rig(joints=[[0., 0], [1, 0], [5, 5]], bones=[[0, 1]])  # point handle 2, then bone 0
-    >>> A = handle_transforms(rig, rotations=[np.pi], translations=[[1.0, 2.0]])
+    >>> A = handle_transforms(rig, rotations=[np.pi], translations=[[1.0, 2.0]])  # pi radians: a half turn
     >>> np.round(A, 12).tolist()
     [[[1.0, 0.0, 1.0], [0.0, 1.0, 2.0]], [[-1.0, -0.0, 0.0], [0.0, -1.0, 0.0]]]
     """
@@ -90,9 +96,11 @@ def read_pose(path, rig: Rig, *, dim: int | None = None) -> np.ndarray:
     point handles, ``m = p + nb`` columns, dimension ``d``):
 
     * ``(nb, 4)``, or one column of ``4 nb`` values (libigl's ``column_to_quats``,
-      as ``hand-pose.dmat``): relative bone rotations as quaternions ``x y z w``,
-      composed by :func:`forward_kinematics`; point handles stay put.
-    * ``(nb, 1)`` on a 2-D pose: bone rotation angles in radians.
+      as ``hand-pose.dmat``): relative bone rotations about each bone's start
+      joint as quaternions ``x y z w``, composed by :func:`forward_kinematics`;
+      point handles stay put.
+    * ``(nb, 1)`` on a 2-D pose: bone rotation angles in radians (an angle beyond
+      ``4 pi`` warns: degrees written by mistake).
     * ``(p, d)``: translations of the point handles; bones stay put.
     * ``(m (d+1), d)``: one affine transform per weight column, stacked as
       libigl's LBS ``T``: block ``j`` (rows ``j (d+1)`` to ``j (d+1) + d``) is
@@ -117,6 +125,13 @@ def read_pose(path, rig: Rig, *, dim: int | None = None) -> np.ndarray:
         Unreadable file, NaN or infinite values, a shape that fits none of the
         layouts (the message lists those that would), zero quaternions or
         non-rotations; the message starts with the file's name.
+
+    Warns
+    -----
+    UserWarning
+        Angles beyond two full turns (``|angle| > 4 pi``), which are almost
+        certainly degrees: the message names the file, the first such bone and
+        the remedy.
 
     Examples
     --------
@@ -151,6 +166,7 @@ def read_pose(path, rig: Rig, *, dim: int | None = None) -> np.ndarray:
         if nb and M.shape in ((nb, 4), (4 * nb, 1)):
             return handle_transforms(rig, rotations=M.reshape(nb, 4), dim=d)
         if nb and d == 2 and M.shape == (nb, 1):
+            _warn_degrees(M[:, 0], path)
             return handle_transforms(rig, rotations=M[:, 0], dim=d)
         if p and M.shape == (p, d):
             return handle_transforms(rig, translations=M, dim=d)
@@ -160,3 +176,19 @@ def read_pose(path, rig: Rig, *, dim: int | None = None) -> np.ndarray:
         raise FormatError(f"not a valid pose: {exc}", path) from exc
     raise FormatError(f"a pose of this rig must be {'; or '.join(layouts)}, but the file holds a "
                       f"{M.shape[0]} x {M.shape[1]} matrix", path)
+
+
+# Angles of a pose are radians; one beyond two full turns is almost certainly in degrees.
+DEGREE_LIKE_ANGLE = 4 * np.pi
+
+
+def _warn_degrees(angles: np.ndarray, path: str) -> None:
+    """Warn when a bone angle of the pose file ``path`` is beyond ``DEGREE_LIKE_ANGLE`` in magnitude."""
+    far = np.flatnonzero(np.abs(angles) > DEGREE_LIKE_ANGLE)
+    if len(far):
+        j = int(far[0])
+        a = float(angles[j])
+        warnings.warn(f"{path}: bone {j} turns by {a:g} radians, {a / (2 * np.pi):.3g} full turns ({len(far)} of "
+                      f"{len(angles)} angles exceed 4 pi): pose angles are radians; if these are degrees, multiply "
+                      f"them by pi/180 ({a:g} degrees is {np.deg2rad(a):.6g} radians)", UserWarning,
+                      stacklevel=3)
