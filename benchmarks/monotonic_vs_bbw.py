@@ -37,7 +37,7 @@ def main() -> None:
     for name in names:
         domain, cond = case_domain(name)
         V, T = domain.vertices, domain.elements
-        P = WeightProblem.build(V, T, cond.b, cond.bc, k=2)
+        P = WeightProblem.build(V, T, cond.b, cond.bc, order=2)
         for label, fn in (("biharmonic", biharmonic_weights), ("bbw", bounded_biharmonic_weights),
                           ("monotonic", monotonic_weights)):
             t = time.perf_counter()

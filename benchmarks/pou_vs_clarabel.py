@@ -73,7 +73,7 @@ def main() -> None:
     for name in args.cases or list(cases):
         domain, cond = case_domain(name)
         V, T = domain.vertices, domain.elements
-        P = WeightProblem.build(V, T, cond.b, cond.bc, k=2)
+        P = WeightProblem.build(V, T, cond.b, cond.bc, order=2)
         t = time.perf_counter()
         bounded_biharmonic_weights(V, T, cond.b, cond.bc, problem=P)
         sep = time.perf_counter() - t

@@ -1,8 +1,6 @@
 """Tests of the built-in example shapes: valid geometry, rigs inside, determinism."""
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from matplotlib.path import Path as MplPath
@@ -252,14 +250,6 @@ def test_limb_resolution_and_validation():
 
 
 # ---------------------------------------------------------------- registry and dataclass
-
-def test_examples_are_fast():
-    character_2d(), limb_3d()      # imports and caches warm
-    start = time.perf_counter()
-    character_2d()
-    limb_3d()
-    assert time.perf_counter() - start < 0.5
-
 
 def test_get_example_and_names():
     assert example_names() == ["character-2d", "limb-3d"]

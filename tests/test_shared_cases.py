@@ -18,9 +18,10 @@ from tests.conftest import DATA, as_igl, igl_or_skip, require_data, shared_cases
 
 CASES = sorted(shared_cases()) or ["(shared data absent)"]
 # libigl solves each handle's column on its own (it ignores partition of unity), so the oracle may run on a
-# subset of the columns. On the bunny all 12 take libigl about 2 minutes, the largest share of the suite;
-# every third keeps the comparison and a third of the time (benchmarks/bbw_vs_libigl.py compares all).
-ORACLE_COLUMNS = {"bunny-points-3d": slice(0, None, 3)}
+# subset of the columns. In 3-D libigl takes 1 to 10 s a column, the largest share of the suite: three
+# columns spread over the rig keep the comparison (benchmarks/bbw_vs_libigl.py compares all of them).
+ORACLE_COLUMNS = {"bunny-points-3d": slice(0, None, 5), "hand-skeleton-3d": slice(0, None, 7),
+                  "bbbunny-tetgen-3d": slice(0, None, 8)}
 
 
 def run_case(name: str):

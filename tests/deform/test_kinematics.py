@@ -113,3 +113,21 @@ def test_2d_pose_of_a_3d_rig_and_a_cycle():
     cycle = Rig(joints=[[0., 0], [1, 0], [0, 1]], bones=[[0, 1], [1, 2], [2, 0]])
     with pytest.raises(RigError, match="cycle"):
         forward_kinematics(cycle, np.zeros(3))
+
+
+def test_bone_order_puts_every_parent_first_whatever_the_listing():
+    """The one bone order (forward kinematics and the viewer's gizmos): level by level, index order within."""
+    from bbweights.deform import bone_order
+
+    # A chain listed tip first, with a branch at joint 1 and a second root.
+    rig = Rig(joints=[[0., 0], [1, 0], [2, 0], [3, 0], [1, 1], [5, 5], [6, 5]],
+              bones=[[2, 3], [1, 2], [0, 1], [1, 4], [5, 6]])
+    order = bone_order(rig)
+    assert order.tolist() == [2, 4, 1, 3, 0]
+    position = np.argsort(order)
+    parent = rig.bone_parents()
+    assert all(position[p] < position[e] for e, p in enumerate(parent) if p >= 0)
+    assert bone_order(Rig(joints=[[0., 0], [1, 1]])).tolist() == []  # point handles only
+    cycle = Rig(joints=[[0., 0], [1, 0], [0, 1], [3, 3]], bones=[[0, 1], [1, 2], [2, 0]])
+    with pytest.raises(RigError, match="cycle through bone"):
+        bone_order(cycle)

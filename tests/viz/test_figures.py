@@ -1,7 +1,5 @@
-"""Tests of the weight figures and of boundary_faces."""
+"""Tests of the weight figures (per handle, and the methods side by side) and of boundary_faces."""
 from __future__ import annotations
-
-import time
 
 import numpy as np
 import pytest
@@ -14,6 +12,7 @@ from bbweights.errors import FormatError, InputError, MeshError, RigError  # noq
 from bbweights.examples import character_2d, limb_3d  # noqa: E402
 from bbweights.rig import Rig  # noqa: E402
 from bbweights.viz import boundary_faces, plot_weights_2d, plot_weights_3d  # noqa: E402
+from bbweights.viz.comparison import OVER_COLOUR, UNDER_COLOUR, plot_comparison  # noqa: E402
 
 RED = np.array([1.0, 0x3B / 255, 0x30 / 255])   # the highlight colour
 
@@ -99,10 +98,10 @@ def test_plot_2d_handles_ncols_and_defaults(character_mesh, tmp_path):
     fig = plot_weights_2d(V, F, W, rig=rig, handles=[2, 0], ncols=2)
     assert [ax.get_title() for ax in fig.axes[:2]] == [rig.handle_names()[2], rig.handle_names()[0]]
     assert len(fig.axes) == 3
-    # Without a rig, more than 12 columns: the first 12 are shown, named by column.
+    # Without a rig, more than 12 columns: the first 12 are shown, named by column as handle names are.
     W15 = np.tile(W, (1, 2))[:, :15]
     fig = plot_weights_2d(V, F, W15)
-    assert len(fig.axes) == 13 and fig.axes[11].get_title() == "column 11"
+    assert len(fig.axes) == 13 and fig.axes[11].get_title() == "handle 11"
     # 1-D weights and (n, 3) vertices with z = 0 (as OBJ files store 2-D meshes).
     fig = plot_weights_2d(np.column_stack([V, np.zeros(len(V))]), F, W[:, 1], path=tmp_path / "one.png")
     assert len(fig.axes) == 2
@@ -184,14 +183,16 @@ def test_plot_3d_shading_and_views(limb, tmp_path):
     assert ha > 2 * hb      # the bend rises in z: tall from the front, flat from above
 
 
-def test_plot_3d_ten_thousand_faces_is_fast(tmp_path):
+def test_plot_3d_ten_thousand_faces(tmp_path):
+    # Its time is benchmarks/quick_steps.py's (no wall-clock limit here).
     ex = limb_3d(n_around=60, n_along=80)
     assert len(ex.faces) > 10_000
     W = _synthetic_weights(ex.vertices, ex.rig)
-    plot_weights_3d(ex.vertices[:4], [[0, 1, 2]], W[:4, :1])      # imports warm
-    start = time.perf_counter()
-    plot_weights_3d(ex.vertices, ex.faces, W, rig=ex.rig, path=tmp_path / "big.png")
-    assert time.perf_counter() - start < 5.0
+    fig = plot_weights_3d(ex.vertices, ex.faces, W, rig=ex.rig, path=tmp_path / "big.png")
+    assert [ax.get_title() for ax in fig.axes[:3]] == ex.rig.handle_names()
+    assert len(fig.axes[0].collections[0].get_paths()) == len(ex.faces)   # every face drawn
+    img = _read_png(tmp_path / "big.png")
+    assert _n_colours(img) > 200 and _has_colour(img, RED)
 
 
 def test_plot_3d_points_rig(tmp_path):
@@ -218,6 +219,71 @@ def test_plot_3d_validation(limb):
         plot_weights_3d(V, F, W[:, :2], rig=rig)
     with pytest.raises(InputError, match="W must have shape"):
         plot_weights_3d(V, F, W.T)
+
+
+# ---------------------------------------------------------------- methods side by side (bbw compare --figure)
+
+def _colorbar(fig):
+    return next(ax._colorbar for ax in fig.axes if getattr(ax, "_colorbar", None) is not None)
+
+
+def test_comparison_gives_every_panel_the_scale_0_to_1_and_marks_what_leaves_it(character_mesh):
+    from matplotlib.colors import to_rgba
+
+    V, F, W, rig = character_mesh
+    # "wide" goes below 0 and above 1 (as biharmonic weights do); "bounded" does not, and has exact zeros.
+    bounded = np.where(W < 1e-3, 0.0, W)
+    wide = 1.6 * W - 0.3
+    fig = plot_comparison(V, F, {"bounded": bounded, "wide": wide}, rig=rig, handle=3)
+    panels = fig.axes[:2]
+    for ax in panels:
+        mesh = ax.collections[0]
+        assert mesh.get_clim() == (0.0, 1.0)          # each panel: the weights' own range, not the union's
+        assert mesh.cmap.get_under() == pytest.approx(to_rgba(UNDER_COLOUR))
+        assert mesh.cmap.get_over() == pytest.approx(to_rgba(OVER_COLOUR))
+    # An exact zero is the darkest colour of the scale, whatever the other panel does.
+    bounded_mesh = panels[0].collections[0]
+    assert bounded_mesh.norm(0.0) == 0.0 and (bounded_mesh.get_array() == 0).sum() > 0
+    assert np.all((bounded_mesh.get_array() >= 0) & (bounded_mesh.get_array() <= 1))
+    # The wide panel's values below 0 and above 1 keep their value, so they take the under and over colours.
+    shown = panels[1].collections[0].get_array()
+    assert wide[:, 3].min() < 0 and wide[:, 3].max() > 1
+    assert shown.min() == pytest.approx(wide[:, 3].min()) and shown.max() == pytest.approx(wide[:, 3].max())
+    assert _colorbar(fig).extend == "both"
+    assert "w from -0.3 to 1.3" in panels[1].get_title()
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "weight < 0" in labels and "weight > 1" in labels
+    assert _colorbar(fig).ax.get_ylabel() == f"weight of {rig.handle_names()[3]}"
+
+
+def test_comparison_of_bounded_weights_extends_nothing_and_ignores_rounding(character_mesh):
+    V, F, W, rig = character_mesh
+    rounded = W.copy()
+    rounded[0, 0] = -1e-12                       # rounding below 0: not out of range
+    fig = plot_comparison(V, F, {"a": W, "b": rounded}, rig=rig, handle=0)
+    assert _colorbar(fig).extend == "neither"
+    assert fig.axes[1].collections[0].get_array().min() == 0.0
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["spurious maximum", "spurious minimum"]
+    only_low = plot_comparison(V, F, {"a": W - 0.1}, handle=0)
+    assert _colorbar(only_low).extend == "min"
+
+
+def test_comparison_3d_colours_faces_out_of_range_with_the_marks():
+    from matplotlib.colors import to_rgb
+
+    V, T = _grid_tets(2)
+    x = V[:, 0] / 2
+    W = {"low": np.c_[x - 0.5, 1.5 - x]}          # column 0 from -0.5 to 0.5
+    fig = plot_comparison(V, T, W, handle=0)
+    assert _colorbar(fig).extend == "min"
+    faces = fig.axes[0].collections[0]
+    colors = faces.get_facecolors()[:, :3]
+    under = np.array(to_rgb(UNDER_COLOUR))
+    # Shading scales a face's colour: an out-of-range face's colour is proportional to the mark's.
+    marked = np.abs(colors[:, 0] * under[1] - colors[:, 1] * under[0]) < 1e-9
+    marked &= colors[:, 2] < 1e-9
+    assert marked.sum() > 0 and (~marked).sum() > 0   # x < 1 (w < 0) is marked, the rest is not
 
 
 # ---------------------------------------------------------------- boundary_faces

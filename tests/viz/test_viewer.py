@@ -109,7 +109,7 @@ def test_weight_switch_recolours_by_the_chosen_column(viewer, character):
     F = viewer.faces
     for j in (POINT_HEAD, BONE_SHIN):
         viewer.select_handle(j)
-        assert viewer.handle == j and viewer._gui_weight.value == viewer.rig.handle_names()[j]
+        assert viewer.handle == j and viewer.panel.weight.value == viewer.rig.handle_names()[j]
         mean = W[F, j].mean(axis=1)
         # The continuous colormap at each face's mean weight, against the band colour shown: within
         # the colour change across one band of 1/32.
@@ -187,6 +187,108 @@ def test_bad_inputs_are_refused_before_serving(viser, character):
     with pytest.raises(RigError, match="cycle"):
         Viewer(mesh, Rig(joints=[[0, 0], [1, 0], [1, 1]], bones=[[0, 1], [1, 2], [2, 0]]), port=0,
                weights=np.full((len(mesh.vertices), 3), 1 / 3))
+
+
+def test_grabbing_a_gizmo_shows_its_weight_and_the_panel_sets_opacity(viewer):
+    from types import SimpleNamespace
+
+    grab = SimpleNamespace(phase="start", target=viewer.gizmos[BONE_SHIN])
+    viewer._on_gizmo(grab)
+    assert viewer.handle == BONE_SHIN and viewer.panel.weight.value == viewer.rig.handle_names()[BONE_SHIN]
+    viewer.panel.follow.value = False
+    viewer._on_gizmo(SimpleNamespace(phase="start", target=viewer.gizmos[POINT_HEAD]))
+    assert viewer.handle == BONE_SHIN
+    assert viewer.wait_idle()
+    viewer.panel.opacity.value = 0.5
+    assert viewer.scene.opacity == 0.5
+
+
+def test_method_switch_never_forks_the_served_process(viewer, character, monkeypatch):
+    """Weights computed while the page is served come from a spawned process: this one never forks."""
+    mesh, rig, W = character
+    forks = []
+
+    def no_fork():
+        forks.append(threading.current_thread().name)
+        raise RuntimeError("the served process forked")
+
+    monkeypatch.setattr(os, "fork", no_fork)
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)  # column workers here, however many cores there are
+    viewer.set_method("bbw")
+    assert forks == []
+    assert viewer.method == "bbw"
+    np.testing.assert_allclose(viewer.weights, W, atol=1e-10)  # the fixture's weights are bbw's
+
+
+def test_close_while_computing_stops_the_computation(viewer):
+    viewer.set_method("monotonic", wait=False)
+    job = viewer._weights._job
+    assert job is not None and viewer._weights.busy
+    t = time.monotonic()
+    viewer.close()
+    assert time.monotonic() - t < 15 and not viewer._weights.busy
+    assert job.cancelled and (job._process is None or job._process.exitcode is not None)
+
+
+def test_the_method_list_holds_only_methods_for_the_rig(viewer, character):
+    from bbweights.errors import InputError, RigError
+    from bbweights.viz.viewer import GIVEN
+    from bbweights.viz.viewer_weights import applicable_methods
+
+    _, rig, _ = character   # bones and a point handle: no cage
+    assert viewer.methods == (GIVEN, *applicable_methods(rig))
+    assert tuple(viewer.panel.method.options) == viewer.methods
+    assert "mvc" not in viewer.methods and "bbw" in viewer.methods
+    with pytest.raises(RigError, match="method 'mvc' supports cages handles only"):
+        viewer.set_method("mvc")
+    with pytest.raises(InputError, match="must be one of"):
+        viewer.set_method("nosuch")
+    assert viewer.method == GIVEN
+
+
+def test_a_flattened_rig_keeps_its_cage_faces_and_names(viser):
+    """A 3-D rig (as a .tgf gives) on a 2-D shape is rebuilt in 2-D with everything else it has."""
+    from bbweights.errors import RigError
+    from bbweights.rig import Rig
+    from bbweights.viz.viewer import Viewer
+
+    joints = np.array([[-0.5, -0.5, 0.0], [0.5, -0.5, 0.0], [0.0, 0.5, 0.0], [0.6, 0.6, 0.0], [0.8, 0.8, 0.0],
+                       [0.6, 0.9, 0.0]])
+    rig3 = Rig(joints=joints, bones=[[3, 4], [3, 5]], cage_faces=[[0, 1, 2]],
+               joint_names=["a", "b", "c", "hip", "l", "r"])
+    outline = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    V, F = triangulate_outline(outline, max_area=0.1)
+    mesh = MeshData(vertices=V, triangles=F)
+    W = np.full((len(V), rig3.n_handles), 1.0 / rig3.n_handles)
+    with Viewer(mesh, rig3, W, port=0) as v:
+        assert v.rig.dim == 2
+        np.testing.assert_array_equal(v.rig.joints, joints[:, :2])
+        np.testing.assert_array_equal(v.rig.cage_faces, [[0, 1, 2]])
+        assert v.rig.joint_names == rig3.joint_names
+        assert v.panel.handle_names == rig3.handle_names()
+    # Grouped bones are kept too, and refused: a pose has one transform per bone.
+    grouped = Rig(joints=joints, bones=[[3, 4], [3, 5]], bone_groups=[0, 0])
+    with pytest.raises(RigError, match="groups bones"):
+        Viewer(mesh, grouped, W[:, :4], port=0)
+
+
+def test_bone_gizmos_nest_under_their_parents_whatever_the_bone_order(viser):
+    """Bones listed children first: each gizmo's scene node still lies under its parent bone's."""
+    from bbweights.rig import Rig
+    from bbweights.viz.viewer import Viewer
+
+    rig = Rig(joints=[[0.0, 0.0], [0.3, 0.0], [0.6, 0.0], [0.9, 0.0], [0.3, 0.4]],
+              bones=[[2, 3], [1, 2], [0, 1], [1, 4]])
+    outline = np.array([[-0.2, -0.2], [1.1, -0.2], [1.1, 0.6], [-0.2, 0.6]])
+    V, F = triangulate_outline(outline, rig=rig, max_area=0.05)
+    W = np.full((len(V), rig.n_handles), 1.0 / rig.n_handles)
+    with Viewer(MeshData(vertices=V, triangles=F), rig, W, port=0) as v:
+        names = [g.name for g in v.gizmos]
+        assert names == ["/rig/bone2/bone1/bone0", "/rig/bone2/bone1", "/rig/bone2", "/rig/bone2/bone3"]
+        v.set_pose(rotations=[0.0, 0.0, np.pi / 2, 0.0])  # the root turns: every bone follows
+        assert v.wait_idle()
+        np.testing.assert_allclose(v.transforms[:, :, :2], np.tile([[0.0, -1.0], [1.0, 0.0]], (4, 1, 1)),
+                                   atol=1e-12)
 
 
 # ------------------------------------------------------------------ in the browser
@@ -400,7 +502,7 @@ def test_mouse_on_gizmos_and_panel_changes_the_served_shape(viser, viewer, chara
         name = rig.handle_names()[1]
         page.send(choose=["Weight", name])
         _wait_for(lambda: viewer.handle == 1, "the weight list")
-        assert viewer._gui_weight.value == name
+        assert viewer.panel.weight.value == name
 
         page.send(screenshot=str(shot))
         keep = os.environ.get("BBW_VIEWER_SCREENSHOT")

@@ -23,7 +23,8 @@ from .dqs import DualQuaternionSkinning, dual_quaternion_skinning, dual_quaterni
 from .gltf_pose import (animation_duration, animation_index, animation_names, joint_matrices, pose_rigid, pose_skinned,
                         sample_local_matrices)
 from .kinematics import bone_order, forward_kinematics
-from .lbs import LinearBlendSkinning, lbs_matrix, linear_blend_skinning, stack_transforms
+from .lbs import LinearBlendSkinning, linear_blend_skinning
+from .lbs_layout import lbs_matrix, stack_transforms
 from .pose import handle_transforms, read_pose
 from .rotations import angles_to_matrices, as_rotation_matrices, matrices_to_quaternions, quaternions_to_matrices
 from .transforms import as_transforms, identity_transforms

@@ -17,6 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .._arrays import unique_rows
+from .lbs_layout import lbs_matrix
 from .workers import Workers, row_runs
 
 #: Below this mean block size the CSR product is used.
@@ -52,8 +53,6 @@ class BlockProduct:
         self.threads = max(1, int(threads))
         self._workers = Workers(self.threads)
         if not self.blocked:
-            from .lbs import lbs_matrix
-
             self._csr = lbs_matrix(V.astype(self.dtype), S)
             self._csr_parts = [(a, b, self._csr[a:b]) for a, b in row_runs(n, self.threads)]
             return
@@ -82,7 +81,7 @@ class BlockProduct:
         return len(self._sets) if self.blocked else 0
 
     def apply(self, T: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """``out[:] = M @ T`` for ``T (m (d+1), d)`` stacked transforms (see :func:`stack_transforms`)."""
+        """``out[:] = M @ T`` for ``T (m (d+1), d)`` stacked transforms (see :func:`.lbs_layout.stack_transforms`)."""
         d = self.d
         T = np.asarray(T, dtype=self.dtype)
         if not self.blocked:

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from .lbs import _check_mesh_weights
+from .mesh_weights import check_mesh_weights
 from .rotations import check_rotations, matrices_to_quaternions
 from .transforms import as_transforms
 from .truncation import top_k_weights
@@ -87,7 +87,7 @@ class DualQuaternionSkinning:
     """
 
     def __init__(self, V, W, top_k: int | None = None):
-        V, W = _check_mesh_weights(V, W)
+        V, W = check_mesh_weights(V, W)
         self.vertices, self.full_weights = V, W
         m = W.shape[1]
         self.top_k = None if top_k is None or top_k >= m else int(top_k)

@@ -353,7 +353,7 @@ class ImageDeformer:
         Skin with each vertex's ``top_k`` largest weights only
         (:class:`bbweights.deform.LinearBlendSkinning`); None keeps all.
     weights_options : dict or None
-        Passed to :func:`bbweights.pipeline.compute_weights` (``k``,
+        Passed to :func:`bbweights.pipeline.compute_weights` (``order``,
         ``solver``, ``progress``, ``stage``, ...).
 
     Attributes
@@ -511,15 +511,10 @@ class ImageDeformer:
 
 def _check_every_part_has_a_handle(V: np.ndarray, F: np.ndarray, rig: Rig) -> None:
     """Raise RigError if a connected part of the mesh holds no handle (its weights would be undefined)."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-
+    from ..geometry import connected_parts
     from ..rig import boundary_conditions
 
-    n = len(V)
-    E = np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    A = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n))
-    k, label = connected_components(A, directed=False)
+    k, label = connected_parts(F, len(V))
     if k == 1:
         return
     held = np.zeros(k, bool)

@@ -1,17 +1,23 @@
 """Forward kinematics: relative bone rotations composed down the bone hierarchy.
 
-A bone's parent is the bone whose tip is its tail (:meth:`bbweights.rig.Rig.bone_parents`),
-as libigl's ``directed_edge_parents``. Bone ``e`` with tail joint ``r_e`` (rest
-position), relative rotation ``R_e`` and extra translation ``t_e`` moves a rest
-point ``x`` to::
+Bone ``e`` runs from its start joint ``BE[e, 0]``, the joint it turns about
+(where it meets its parent: Blender's *head*), to its end joint ``BE[e, 1]``
+(Blender's *tail*, which is why "tail" is not used here for the start joint).
+A bone's parent is the bone that ends at its start joint
+(:meth:`bbweights.rig.Rig.bone_parents`, as libigl's ``directed_edge_parents``);
+a bone with no parent is a top bone.
+Bone ``e`` with start joint ``r_e`` (rest position), relative rotation ``R_e``
+and extra translation ``t_e`` moves a rest point ``x`` to::
 
-    root bone:   F_e(x) = R_e (x - r_e) + r_e + t_e
+    top bone:    F_e(x) = R_e (x - r_e) + r_e + t_e
     child bone:  F_e(x) = F_parent(R_e (x - r_e) + r_e + t_e)
 
-so ``R_e`` turns the bone about its own tail in its parent's (already posed)
-frame and ``t_e`` shifts the bone and its descendants, expressed in the
-parent's rest frame: libigl's ``forward_kinematics(C, BE, P, dQ, dT)``.
-Transforms are affine ``(d, d+1)`` arrays ``A``: ``x' = A[:, :d] @ x + A[:, d]``.
+so ``R_e`` turns the bone about its start joint in its parent's (already
+posed) frame and ``t_e`` shifts the bone and its descendants, expressed in
+the parent's rest frame: libigl's ``forward_kinematics(C, BE, P, dQ, dT)``.
+Angles are radians; a 2-D angle turns counter-clockwise with y up (clockwise
+on a picture, whose y points down). Transforms are affine ``(d, d+1)`` arrays
+``A``: ``x' = A[:, :d] @ x + A[:, d]``.
 """
 from __future__ import annotations
 
@@ -37,10 +43,29 @@ def rig_dimension(rig: Rig, dim: int | None) -> tuple[int, np.ndarray]:
 def bone_order(rig: Rig) -> np.ndarray:
     """(nb,) int: the bones ordered so that every parent comes before its children.
 
+    Level by level: the top bones, then their children, then theirs, each
+    level in bone index order, whatever order the rig lists its bones in.
+    Forward kinematics composes transforms in this order, and the viewer
+    nests its gizmos in it (a parent's scene node made before its children's).
+
+    Parameters
+    ----------
+    rig : Rig
+        The bones; parents by :meth:`Rig.bone_parents`. A rig without bones
+        gives an empty order.
+
     Raises
     ------
     RigError
-        The bones form a cycle (each bone's tail is another's tip all the way round).
+        The bones form a cycle (each bone starts where another ends, all the way round).
+
+    Examples
+    --------
+    Bones listed from the end of a chain to its top, with a branch at joint 1:
+
+    >>> rig = Rig(joints=[[0., 0], [1, 0], [2, 0], [3, 0], [1, 1]], bones=[[2, 3], [1, 2], [0, 1], [1, 4]])
+    >>> bone_order(rig).tolist()
+    [2, 1, 3, 0]
     """
     parent = rig.bone_parents()
     nb = len(parent)
@@ -65,10 +90,12 @@ def forward_kinematics(rig: Rig, rotations, translations=None, *, dim: int | Non
     rig : Rig
         The bones ``BE`` and rest joints ``C``; hierarchy by :meth:`Rig.bone_parents`.
     rotations : (nb, 4), (nb, d, d) or, for d = 2, (nb,) float
-        Each bone's rotation about its tail joint, relative to its parent:
-        quaternions ``x y z w`` (normalised), rotation matrices, or 2-D angles
-        in radians. On a 2-D rig a quaternion or 3x3 matrix must be a rotation
-        about z. None means identity.
+        Each bone's rotation about its start joint ``BE[e, 0]`` (see the
+        module docstring), relative to its parent: quaternions ``x y z w``
+        (normalised), rotation matrices, or 2-D angles in radians,
+        counter-clockwise with y up (``np.deg2rad`` converts degrees). On a
+        2-D rig a quaternion or 3x3 matrix must be a rotation about z. None
+        means identity.
     translations : (nb, d) float or None
         Extra translation of each bone (and so its descendants) after its
         rotation, in the parent's rest frame (libigl's ``dT``). None means zero.

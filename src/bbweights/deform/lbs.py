@@ -17,80 +17,11 @@ import scipy.sparse as sp
 
 from ..errors import InputError
 from .blocks import BlockProduct
+from .lbs_layout import lbs_matrix, stack_transforms
+from .mesh_weights import check_mesh_weights
 from .transforms import as_transforms
 from .workers import Workers, row_runs
 from .truncation import TruncationError, top_k_weights
-
-
-def _check_mesh_weights(V, W) -> tuple[np.ndarray, np.ndarray]:
-    """(V (n, d) float64, W (n, m) float64 dense), checked against each other."""
-    V = np.asarray(V, dtype=float)
-    if V.ndim != 2 or V.shape[1] not in (2, 3):
-        raise InputError(f"V must have shape (n, 2) or (n, 3), got {V.shape}")
-    if sp.issparse(W):
-        W = W.toarray()
-    W = np.asarray(W, dtype=float)
-    if W.ndim == 1:
-        W = W[:, None]
-    if W.ndim != 2 or W.shape[0] != len(V):
-        raise InputError(f"W must have one row per vertex, shape ({len(V)}, m), got {W.shape}")
-    if W.shape[1] == 0:
-        raise InputError("W has no columns: there is no handle to follow")
-    for name, a in (("V", V), ("W", W)):
-        if not np.all(np.isfinite(a)):
-            raise InputError(f"{name} row {int(np.flatnonzero(~np.all(np.isfinite(a), axis=1))[0])} has a NaN "
-                             "or infinite value")
-    return V, W
-
-
-def stack_transforms(transforms: np.ndarray) -> np.ndarray:
-    """(m, d, d+1) affine transforms as libigl's ``(m (d+1), d)`` LBS ``T`` (transposed blocks).
-
-    Examples
-    --------
-    >>> stack_transforms(np.array([[[1., 0, 5], [0, 1, 6]]])).tolist()
-    [[1.0, 0.0], [0.0, 1.0], [5.0, 6.0]]
-    """
-    m, d, _ = transforms.shape
-    return np.ascontiguousarray(transforms.transpose(0, 2, 1).reshape(m * (d + 1), d))
-
-
-def lbs_matrix(V, W) -> np.ndarray | sp.csr_matrix:
-    """The LBS matrix ``M (n, m (d+1))``: ``M @ stack_transforms(A)`` deforms ``V``.
-
-    Parameters
-    ----------
-    V : (n, d) float
-        Rest vertices.
-    W : (n, m) float or scipy.sparse matrix
-        Weights; a sparse ``W`` gives a sparse ``M`` with ``d+1`` entries per weight.
-
-    Returns
-    -------
-    (n, m (d+1)) ndarray or csr_matrix
-        ``M[i, j (d+1) + c] = W[i, j] [V[i]; 1][c]`` (libigl's column order).
-
-    Examples
-    --------
-    >>> lbs_matrix([[2., 3.]], [[0.5]]).tolist()
-    [[1.0, 1.5, 0.5]]
-    """
-    if sp.issparse(W):
-        W = W.tocsr()
-        V = np.asarray(V, dtype=W.dtype)
-        n, d = V.shape
-        Vh = np.hstack([V, np.ones((n, 1), V.dtype)])
-        rows = np.repeat(np.arange(n), np.diff(W.indptr))
-        data = (W.data[:, None] * Vh[rows]).ravel()
-        indices = (W.indices[:, None].astype(np.int64) * (d + 1) + np.arange(d + 1)).ravel()
-        big = max(len(data), W.shape[1] * (d + 1)) >= 2**31
-        return sp.csr_matrix((data, indices.astype(np.int64 if big else np.int32),
-                              (W.indptr * (d + 1)).astype(np.int64 if big else np.int32)),
-                             shape=(n, W.shape[1] * (d + 1)))
-    V, W = np.asarray(V, dtype=float), np.asarray(W, dtype=float)
-    n, d = V.shape
-    Vh = np.hstack([V, np.ones((n, 1))])
-    return (W[:, :, None] * Vh[:, None, :]).reshape(n, -1)
 
 
 class LinearBlendSkinning:
@@ -164,7 +95,7 @@ class LinearBlendSkinning:
     DENSE_CHUNK_ROWS = 32_768
 
     def __init__(self, V, W, top_k: int | None = None, *, dtype=np.float64, threads: int | None = None):
-        V, W = _check_mesh_weights(V, W)
+        V, W = check_mesh_weights(V, W)
         self.vertices = V
         self.full_weights = W
         self.dtype = np.dtype(dtype)
@@ -297,7 +228,7 @@ def linear_blend_skinning(V, W, transforms) -> np.ndarray:
     >>> linear_blend_skinning([[1., 0]], [[1.0]], [[[0., -1, 0], [1, 0, 0]]]).tolist()
     [[0.0, 1.0]]
     """
-    V, W = _check_mesh_weights(V, W)
+    V, W = check_mesh_weights(V, W)
     A = as_transforms(transforms, W.shape[1], V.shape[1])
     # Blend the transforms first: (n, m) @ (m, d (d+1)), then apply each vertex's own.
     n, d = V.shape

@@ -1,8 +1,9 @@
 """One handle's weight under several methods, side by side, with the spurious extrema marked.
 
-The figure ``bbw compare --figure`` writes: a panel per method, all on one
-colour scale, so that negative lobes, leaks and extra bumps can be seen
-against each other. Plain matplotlib Figures, as in :mod:`.figures`.
+The figure ``bbw compare --figure`` writes: a panel per method, all on the
+weights' own scale [0, 1] with what lies outside it marked, so that negative
+lobes, leaks and extra bumps can be seen against each other. Plain
+matplotlib Figures, as in :mod:`.figures`.
 """
 from __future__ import annotations
 
@@ -21,6 +22,10 @@ __all__ = ["plot_comparison"]
 MAXIMUM_STYLE = dict(marker="^", s=46, c="#ff2d95", edgecolors="black", linewidths=0.8, zorder=8)
 MINIMUM_STYLE = dict(marker="v", s=46, c="#00e5ff", edgecolors="black", linewidths=0.8, zorder=8)
 _ZERO_LINE = "#ff8c00"   # orange: the w = 0 isoline, drawn where a method goes negative
+#: Colours of weights below 0 and above 1 (both absent from viridis); the colour scale itself is [0, 1].
+UNDER_COLOUR = _ZERO_LINE
+OVER_COLOUR = "#f032e6"  # magenta
+_ONE_LINE = OVER_COLOUR  # the w = 1 isoline, drawn where a method exceeds 1
 
 
 def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, np.ndarray],
@@ -33,12 +38,16 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
     shading), isolines at 0.1, ..., 0.9 in white and, where the weight goes
     negative, the zero isoline in orange. 3-D (tetrahedra): the boundary
     surface coloured by the weight and shaded, as :func:`plot_weights_3d`.
-    All panels share one colour scale, from ``min(0, lowest weight)`` to
-    ``max(1, highest weight)``. Spurious maxima (pink triangles up) and
+    Every panel uses the same fixed colour scale, viridis on [0, 1], so a
+    colour means the same weight in every panel and exact zeros are the
+    scale's darkest colour whatever the other methods do; weights below 0
+    are orange and above 1 magenta (beyond ``tol``), the colour bar's ends
+    are extended for whichever occurs, and in 2-D the dashed isolines
+    ``w = 0`` (orange) and ``w = 1`` (magenta) outline them. Spurious maxima (pink triangles up) and
     minima (cyan triangles down) of the column, as
     :func:`bbweights.analysis.spurious_maxima_minima` finds them, are marked;
     in 3-D they are seen through the surface, like the rig. The panel
-    titles give their counts.
+    titles give their counts and the column's range.
 
     Parameters
     ----------
@@ -64,7 +73,8 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
         Figure title.
     tol : float
         Margin for counting an extremum (the table's, 1e-6: see
-        :func:`bbweights.analysis.weight_properties`).
+        :func:`bbweights.analysis.weight_properties`), and by which a weight
+        may leave [0, 1] before it is coloured as out of range.
 
     Returns
     -------
@@ -85,10 +95,14 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
     >>> fig = plot_comparison(V, T, W)
     >>> [ax.get_title().splitlines()[0] for ax in fig.axes[:2]]
     ['a', 'b']
+    >>> fig.axes[0].collections[0].get_clim()  # every panel's colour scale
+    (0.0, 1.0)
     """
+    from matplotlib import colormaps
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
     from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
     from matplotlib.tri import Triangulation
 
     from ..analysis import spurious_maxima_minima
@@ -110,7 +124,11 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
         columns.append(W)
     b = np.zeros(0, np.int64) if b is None else np.asarray(b, dtype=np.int64)
     values = np.stack([W[:, handle] for W in columns], axis=1)
-    norm = Normalize(min(0.0, float(values.min())), max(1.0, float(values.max())))
+    # One fixed scale, [0, 1]: what lies beyond it by more than tol gets the under and over colours.
+    norm = Normalize(0.0, 1.0)
+    cmap = colormaps[_CMAP].with_extremes(under=UNDER_COLOUR, over=OVER_COLOUR)
+    below, above = bool(values.min() < -tol), bool(values.max() > 1.0 + tol)
+    shown = np.where((values >= -tol) & (values <= 1.0 + tol), np.clip(values, 0.0, 1.0), values)
 
     if dim == 2:
         lo, hi = Vd.min(axis=0), Vd.max(axis=0)
@@ -126,16 +144,18 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
     fig, axes, extent = _panel_figure(Vd, lo, hi, len(names), ncols, title, panel_w=4.0)
     pad = 0.03 * extent.max()
     levels = np.linspace(0.1, 0.9, 9)
-    for ax, name, w in zip(axes.flat, names, values.T):
+    for ax, name, w, c in zip(axes.flat, names, values.T, shown.T):
         if dim == 2:
-            ax.tripcolor(tri, w, shading="gouraud", cmap=_CMAP, norm=norm, rasterized=True)
+            ax.tripcolor(tri, c, shading="gouraud", cmap=cmap, norm=norm, rasterized=True)
             inside = levels[(levels > w.min()) & (levels < w.max())]
             if len(inside):
                 ax.tricontour(tri, w, levels=inside, colors="white", linewidths=0.6, alpha=0.7)
-            if w.min() < 0:
+            if w.min() < -tol:
                 ax.tricontour(tri, w, levels=[0.0], colors=_ZERO_LINE, linewidths=1.0, linestyles="--")
+            if w.max() > 1.0 + tol:
+                ax.tricontour(tri, w, levels=[1.0], colors=_ONE_LINE, linewidths=1.0, linestyles="--")
         else:
-            surface.draw(ax, w, norm.vmin, norm.vmax)
+            surface.draw(ax, c, norm.vmin, norm.vmax, cmap=cmap)
         if rig is not None:
             _draw_rig_2d(ax, rig if dim == 2 else surface.project_rig(rig), int(handle))
         # Elements as given (tets in 3-D): extrema are counted on the whole mesh, not only its surface.
@@ -143,18 +163,23 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
         ax.scatter(*where[hi_[:, 0]].T, **MAXIMUM_STYLE)
         ax.scatter(*where[lo_[:, 0]].T, **MINIMUM_STYLE)
         _style_panel(ax, name, lo, hi, pad)
-        ax.set_title(f"{name}\n{int(hi_.sum())} spurious max, {int(lo_.sum())} min", fontsize=9)
+        ax.set_title(f"{name}\n{int(hi_.sum())} spurious max, {int(lo_.sum())} min; "
+                     f"w from {w.min():.3g} to {w.max():.3g}", fontsize=9)
     used = len(names)
     for ax in axes.flat[used:]:
         ax.remove()
-    fig.colorbar(ScalarMappable(norm=norm, cmap=_CMAP), ax=axes.ravel()[:used].tolist(), shrink=0.8,
+    extend = {(False, False): "neither", (True, False): "min", (False, True): "max", (True, True): "both"}
+    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=axes.ravel()[:used].tolist(), shrink=0.8,
+                 extend=extend[below, above],
                  label="weight" if rig is None else f"weight of {rig.handle_names()[handle]}")
     handles = [Line2D([], [], linestyle="none", marker=MAXIMUM_STYLE["marker"], markerfacecolor=MAXIMUM_STYLE["c"],
                       markeredgecolor="black", label="spurious maximum"),
                Line2D([], [], linestyle="none", marker=MINIMUM_STYLE["marker"], markerfacecolor=MINIMUM_STYLE["c"],
                       markeredgecolor="black", label="spurious minimum")]
-    if dim == 2 and values.min() < 0:
-        handles.append(Line2D([], [], color=_ZERO_LINE, linestyle="--", label="weight = 0"))
+    if below:
+        handles.append(Patch(facecolor=UNDER_COLOUR, edgecolor="black", label="weight < 0"))
+    if above:
+        handles.append(Patch(facecolor=OVER_COLOUR, edgecolor="black", label="weight > 1"))
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
     if title:
         fig.suptitle(title)

@@ -86,8 +86,9 @@ def _grid(k: int, ncols: int | None, aspect: float) -> tuple[int, int]:
 
 
 def _panel_names(rig: Rig | None, cols: np.ndarray) -> list[str]:
+    """Panel titles: :meth:`Rig.handle_names`, or ``"handle j"`` (the same numbering) without a rig."""
     names = rig.handle_names() if rig is not None else None
-    return [names[j] if names else f"column {j}" for j in cols]
+    return [names[j] if names else f"handle {j}" for j in cols]
 
 
 def _save(fig, path) -> None:
@@ -264,8 +265,8 @@ def plot_weights_3d(V: np.ndarray, F_surface: np.ndarray, W: np.ndarray, rig: Ri
     corners (viridis, 0 to 1) times a Lambert shade from a light near the
     viewer (two-sided, so the surface's orientation does not matter). The rig
     is drawn on top, seen through the surface: bones as lines, point handles
-    as dots, the panel's own handle in red. About 0.1 s per panel for 10,000
-    faces.
+    as dots, the panel's own handle in red (``benchmarks/quick_steps.py``
+    times a 10,000-face figure).
 
     Parameters
     ----------
@@ -365,9 +366,12 @@ class _ProjectedSurface:
         shade = 0.25 + 0.75 * np.abs(normal @ (light / np.linalg.norm(light)))
         return cls(R, S, Fo, shade)
 
-    def draw(self, ax, w: np.ndarray | None, vmin: float = 0.0, vmax: float = 1.0) -> None:
+    def draw(self, ax, w: np.ndarray | None, vmin: float = 0.0, vmax: float = 1.0, cmap=None) -> None:
         """Faces coloured by the mean of ``w (n,)`` at their corners on ``[vmin, vmax]`` (None: one
-        plain colour), shaded."""
+        plain colour), shaded.
+
+        ``cmap`` None: viridis, values outside the range clipped to its ends; a Colormap: its own
+        under and over colours for them (as :func:`bbweights.viz.plot_comparison` marks them)."""
         from matplotlib import colormaps
         from matplotlib.collections import PolyCollection
         from matplotlib.colors import to_rgba
@@ -376,7 +380,7 @@ class _ProjectedSurface:
             colors = np.tile(to_rgba(_PLAIN), (len(self.faces), 1))
         else:
             t = (w[self.faces].mean(axis=1) - vmin) / max(vmax - vmin, np.finfo(float).tiny)
-            colors = colormaps[_CMAP](np.clip(t, 0.0, 1.0))
+            colors = colormaps[_CMAP](np.clip(t, 0.0, 1.0)) if cmap is None else cmap(t)
         colors[:, :3] *= self.shade[:, None]
         # Edges in the face colour close the hairline seams antialiasing leaves between faces.
         ax.add_collection(PolyCollection(self.screen[self.faces][:, :, :2], facecolors=colors,
