@@ -342,7 +342,7 @@ def test_compute_weights_reuses_a_prepared_domain(square_mesh):
 
 
 def test_compare_methods_refuses_what_compute_weights_refuses_in_the_same_words(square_mesh, tmp_path):
-    # One set of rig and domain checks (pipeline._given_rig) for both entry points.
+    # One set of rig and domain checks (pipeline.given_rig) for both entry points.
     mesh, rig = square_mesh
     domain = compute_weights(mesh, rig, "harmonic").domain
     bare = dataclasses.replace(domain, rig=None)

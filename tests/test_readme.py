@@ -39,7 +39,7 @@ from tests.conftest import DATA
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-MAX_LINES = 265
+MAX_LINES = 255
 COMMAND_TIMEOUT = 300  # seconds for one command
 SERVE_TIMEOUT = 120    # seconds for bbw view to print its address
 

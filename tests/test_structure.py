@@ -14,26 +14,9 @@ import bbweights
 
 PACKAGE = Path(bbweights.__file__).parent
 
-# Module pairs (importer, module) across which private names are still borrowed. None is in the part of
-# the package this list came with (solvers, io, deform, runtime); each is for the work on its modules to
-# give the names a public home. The test fails on any new pair, and on a pair that no longer borrows.
-ALLOWED_PRIVATE_IMPORTS = {
-    # rig._joints_in, the methods' reading of a rig's joints (methods/ is being renamed by other work).
-    ("bbweights.methods.natural_neighbors", "bbweights.rig"),
-    ("bbweights.methods.shepard", "bbweights.rig"),
-    ("bbweights.methods.mvc", "bbweights.rig"),
-    # pipeline's stages (_domain_of, _given_rig, ...), reused by analysis's comparison of methods
-    # (pipeline.py is being renamed by other work).
-    ("bbweights.analysis", "bbweights.pipeline"),
-    # domain.validate._check_vertices, the meshing modules' shared check of vertex arrays.
-    *((importer, "bbweights.domain.validate")
-      for importer in ("bbweights.domain.tetrahedralize", "bbweights.domain.triangulate", "bbweights.domain.carve",
-                       "bbweights.domain.prepare", "bbweights.domain.soup")),
-    # viz.figures' drawing helpers (_save, _CMAP, _check_inputs, ...), shared by the other figure modules.
-    *((importer, "bbweights.viz.figures")
-      for importer in ("bbweights.viz.image", "bbweights.viz.rebind", "bbweights.viz.comparison",
-                       "bbweights.viz.deformation")),
-}
+# Module pairs (importer, module) across which private names may be borrowed: none, a helper shared
+# across modules is public in its module. The test fails on any pair.
+ALLOWED_PRIVATE_IMPORTS: set[tuple[str, str]] = set()
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:

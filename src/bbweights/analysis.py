@@ -725,12 +725,12 @@ def compare_methods(mesh, rig, methods=None, *, meshing=None, tol: float = EXTRE
     """
     from .errors import InputError, RigError
     from .methods import get_method, method_names
-    from .pipeline import _domain_of, _given_rig, _meshing_of, compute_weights, domain_conditions
+    from .pipeline import domain_of, given_rig, meshing_of, compute_weights, domain_conditions
 
-    meshing = _meshing_of(meshing, remesh=remesh, max_area=max_area, switches=switches,
+    meshing = meshing_of(meshing, remesh=remesh, max_area=max_area, switches=switches,
                           samples_per_bone=samples_per_bone, domain=domain, resolution=resolution)
     # The same refusals, in the same words, as compute_weights (a Domain takes no meshing options).
-    rig, check_rig = _given_rig(mesh, rig, meshing)
+    rig, check_rig = given_rig(mesh, rig, meshing)
     skipped = {}
     if methods is None:
         names = []
@@ -749,7 +749,7 @@ def compare_methods(mesh, rig, methods=None, *, meshing=None, tol: float = EXTRE
             raise InputError(f"methods: each method once, got {names}")
         for name in names:
             get_method(name).check(check_rig)
-    domain = _domain_of(mesh, rig, meshing, stage)
+    domain = domain_of(mesh, rig, meshing, stage)
     # Handles off the mesh are everyone's problem: find them once, before any method runs. (Each run
     # builds the same conditions again and warns about partly embedded bones itself.)
     with warnings.catch_warnings():

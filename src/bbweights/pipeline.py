@@ -182,13 +182,13 @@ def compute_weights(mesh, rig: Rig | str | Path | None = None, method: str = "bb
     timings = {}
     t = time.perf_counter()
     order = renamed_order(order, k, "compute_weights")
-    meshing = _meshing_of(meshing, remesh=remesh, max_area=max_area, switches=switches,
+    meshing = meshing_of(meshing, remesh=remesh, max_area=max_area, switches=switches,
                           samples_per_bone=samples_per_bone, domain=domain, resolution=resolution)
     _check_method_options(spec, options)
-    rig, for_rig = _given_rig(mesh, rig, meshing)
+    rig, for_rig = given_rig(mesh, rig, meshing)
     # Refuse what the method cannot do before reading or meshing anything.
     spec.check(for_rig, order, partition_of_unity, solver, options, constraints)
-    dom = _domain_of(mesh, rig, meshing, stage)
+    dom = domain_of(mesh, rig, meshing, stage)
     if constraints is not None and dom.transfer is not None:
         raise InputError(f"constraints: they name the mesh's vertices, but this domain ({dom.source}) does not keep "
                          "them; use a domain that does (a clean closed surface with domain='tetgen', or a "
@@ -220,7 +220,7 @@ def compute_weights(mesh, rig: Rig | str | Path | None = None, method: str = "bb
 SOLVER_ARGUMENTS = ("order", "k", "partition_of_unity", "solver", "options", "constraints")
 
 
-def _meshing_of(meshing, **given) -> MeshingOptions:
+def meshing_of(meshing, **given) -> MeshingOptions:
     """The meshing options of a call (:func:`~bbweights.domain.meshing_options`), refusing solver arguments in them.
 
     Shared by :func:`compute_weights` and :func:`bbweights.analysis.compare_methods`.
@@ -258,7 +258,7 @@ def _check_method_options(spec, options: dict | None) -> None:
                              f"method {spec.name!r}: give it as {name}=...")
 
 
-def _given_rig(mesh, rig, meshing: MeshingOptions) -> tuple[Rig | None, Rig]:
+def given_rig(mesh, rig, meshing: MeshingOptions) -> tuple[Rig | None, Rig]:
     """Refuse a missing rig, a rig given twice and meshing options with a Domain; read a rig file.
 
     Shared by :func:`compute_weights` and :func:`bbweights.analysis.compare_methods`, so that both
@@ -297,8 +297,8 @@ def _given_rig(mesh, rig, meshing: MeshingOptions) -> tuple[Rig | None, Rig]:
     return rig, (rig if rig is not None else mesh.rig)
 
 
-def _domain_of(mesh, rig: Rig | None, meshing: MeshingOptions, stage: Callable[[str], None] | None) -> Domain:
-    """The domain of ``mesh`` (checked by :func:`_given_rig`): a Domain as it is (with ``rig`` if given), else meshed."""
+def domain_of(mesh, rig: Rig | None, meshing: MeshingOptions, stage: Callable[[str], None] | None) -> Domain:
+    """The domain of ``mesh`` (checked by :func:`given_rig`): a Domain as it is (with ``rig`` if given), else meshed."""
     if isinstance(mesh, Domain):
         return mesh if rig is None else mesh.with_rig(rig)
     return load_domain(mesh, rig, meshing=meshing, stage=stage)

@@ -384,7 +384,7 @@ class BoundaryConditions:
     handle_vertices: list
 
 
-def _joints_in(V: np.ndarray, rig: Rig) -> np.ndarray:
+def joints_in(V: np.ndarray, rig: Rig) -> np.ndarray:
     """The rig's joints in the domain's dimension (a 2-D domain drops a constant z)."""
     d = V.shape[1]
     C = rig.joints
@@ -438,7 +438,7 @@ def boundary_conditions(V: np.ndarray, rig: Rig, tol: float = 1e-6, warn_partial
     from .geometry import bounding_box_diagonal, point_segment_distance, point_triangle_barycentric
 
     V = np.asarray(V, dtype=float)
-    C = _joints_in(V, rig)
+    C = joints_in(V, rig)
     rig.check_cage_edges(C.shape[1])
     scale = max(bounding_box_diagonal(np.vstack([V, C])), np.finfo(float).tiny)
     eps = tol * scale

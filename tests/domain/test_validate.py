@@ -137,7 +137,7 @@ def test_orient_triangles_2d():
         orient_triangles_2d(SQUARE_V, mixed)
 
 
-def _grid(k):
+def panel_grid(k):
     x = np.linspace(0, 1, k + 1)
     X, Y = np.meshgrid(x, x, indexing="ij")
     V = np.column_stack([X.ravel(), Y.ravel()])
@@ -149,7 +149,7 @@ def _grid(k):
 
 
 def test_boundary_edges_against_libigl():
-    V, F = _grid(5)
+    V, F = panel_grid(5)
     E = boundary_edges(F)
     ref = igl.boundary_facets(F)
     ref = ref[0] if isinstance(ref, tuple) else ref
@@ -164,7 +164,7 @@ def test_boundary_edges_against_libigl():
 
 
 def test_boundary_loops_match_libigl_and_annulus_has_two():
-    V, F = _grid(4)
+    V, F = panel_grid(4)
     (loop,) = boundary_loops(F)
     ref = np.asarray(igl.boundary_loop(F))
     assert len(loop) == len(ref) == 16

@@ -54,7 +54,7 @@ from ..geometry import close_pairs, simplex_signed_volumes
 from .embed import clip_to_inside, handle_samples
 from .soup import Soup, clean_soup
 from .transfer import closest_point_rows, locate_in_tetrahedra, rows_matrix
-from .validate import _check_vertices
+from .validate import check_vertices
 
 #: The default size of the volume: this many vertices, or fewer for a small soup (``default_budget``).
 DEFAULT_BUDGET = 12_000
@@ -365,7 +365,7 @@ def carve_volume(V, F, rig=None, resolution=None, samples_per_bone: int = 10,
     # Everything below works in coordinates centred on the triangles' bounding box, scaled to a unit
     # diagonal and rounded to a grid of 2**-20: the same shape scaled, moved or rounded differently
     # gives the same numbers, so the same volume.
-    V = _check_vertices(V)
+    V = check_vertices(V)
     if V.shape[1] != 3:
         raise MeshError(f"V must have shape (n, 3) for a surface in space, got {V.shape}")
     F = index_array(F, "F", 3, len(V), error=MeshError)

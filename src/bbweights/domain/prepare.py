@@ -14,7 +14,7 @@ from ..rig import BoundaryConditions, Rig
 from .options import MeshingOptions, meshing_options
 from .tetrahedralize import tetrahedralize_surface
 from .triangulate import remesh_2d
-from .validate import _check_vertices, orient_triangles_2d, validate_mesh
+from .validate import check_vertices, orient_triangles_2d, validate_mesh
 
 # z spread, relative to the diagonal, below which a mesh (or rig) is planar.
 PLANAR_TOLERANCE = 1e-12
@@ -189,7 +189,7 @@ def prepare_domain(mesh, rig: Rig | None, *, meshing: MeshingOptions | dict | No
                            samples_per_bone=samples_per_bone, max_volume=max_volume, domain=domain,
                            resolution=resolution)
     remesh, max_area, domain, resolution = opts.remesh, opts.max_area, opts.domain, opts.resolution
-    V = _check_vertices(getattr(mesh, "vertices", None), "mesh.vertices")
+    V = check_vertices(getattr(mesh, "vertices", None), "mesh.vertices")
     F = _elements(mesh, "triangles")
     T = _elements(mesh, "tetrahedra")
     diag = bounding_box_diagonal(V)

@@ -28,7 +28,7 @@ import scipy.sparse as sp
 from .._arrays import index_array, unique_rows
 from ..errors import MeshError
 from ..geometry import bounding_box_diagonal, close_pairs
-from .validate import _check_vertices, boundary_edges
+from .validate import check_vertices, boundary_edges
 
 #: Vertices closer than this fraction of the bounding-box diagonal are one vertex.
 WELD_TOLERANCE = 1e-7
@@ -215,7 +215,7 @@ def clean_soup(V, F, weld_tolerance: float = WELD_TOLERANCE) -> Soup:
     """
     from scipy.sparse.csgraph import connected_components
 
-    V = _check_vertices(V)
+    V = check_vertices(V)
     if V.shape[1] != 3:
         raise MeshError(f"V must have shape (n, 3) for a surface in space, got {V.shape}")
     F0 = index_array(F, "F", 3, len(V), error=MeshError)  # repeated indices allowed: those faces are dropped

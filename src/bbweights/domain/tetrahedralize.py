@@ -18,7 +18,7 @@ from ..geometry import bounding_box_diagonal, close_pairs, simplex_signed_volume
 from .embed import clip_to_inside, handle_samples
 from .inside import winding_number
 from .tetgen_call import run_tetgen
-from .validate import DEGENERATE_TOLERANCE, _check_vertices, check_closed_surface, validate_mesh
+from .validate import DEGENERATE_TOLERANCE, check_vertices, check_closed_surface, validate_mesh
 
 # Handle points closer than this fraction of the diagonal to a vertex, or to each other, are
 # merged (TetGen would otherwise drop one as a duplicate and renumber its vertices).
@@ -183,7 +183,7 @@ def tetrahedralize_surface(V: np.ndarray, F: np.ndarray, rig=None, switches: str
     """
     check_tetgen_switches(switches)
     tetgen = require("tetgen", feature="tetrahedralizing a surface")
-    V = _check_vertices(V)
+    V = check_vertices(V)
     if V.shape[1] != 3:
         raise MeshError(f"V must have shape (n, 3) for a surface in space, got {V.shape}")
     validate_mesh(V, F)

@@ -18,7 +18,7 @@ from .._optional import require
 from ..errors import MeshError, RigError
 from ..geometry import bounding_box_diagonal, close_pairs, point_segment_distance
 from .inside import even_odd_inside_2d, winding_number_2d
-from .validate import _check_vertices, boundary_edges, orient_triangles_2d, validate_mesh
+from .validate import check_vertices, boundary_edges, orient_triangles_2d, validate_mesh
 
 # Points closer than this fraction of the shape's diagonal to a vertex are that vertex (handle
 # files often round vertex coordinates to about 1e-7 of the size);
@@ -332,7 +332,7 @@ def triangulate_outline(outline: np.ndarray, segments: np.ndarray | None = None,
     P = np.asarray(outline, dtype=float)
     if P.ndim != 2 or P.shape[1] != 2 or len(P) < 3:
         raise MeshError(f"outline must have shape (k, 2) with k >= 3, got {P.shape}")
-    P = _check_vertices(P, "outline")
+    P = check_vertices(P, "outline")
     if segments is None:
         S = np.column_stack([np.arange(len(P)), np.roll(np.arange(len(P)), -1)])
     else:
@@ -429,7 +429,7 @@ def remesh_2d(V: np.ndarray, F: np.ndarray, rig, max_area: float | None = None,
     >>> V2[:4].tolist() == V.tolist(), [0.3, 0.4] in V2.tolist()
     (True, True)
     """
-    V = _check_vertices(V)
+    V = check_vertices(V)
     if V.shape[1] == 3:
         spread = float(np.ptp(V[:, 2]))
         if spread > SNAP_TOLERANCE * bounding_box_diagonal(V):

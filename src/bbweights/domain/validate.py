@@ -16,7 +16,7 @@ from ..geometry import bounding_box_diagonal, simplex_signed_volumes
 DEGENERATE_TOLERANCE = 1e-12
 
 
-def _check_vertices(V, name: str = "V") -> np.ndarray:
+def check_vertices(V, name: str = "V") -> np.ndarray:
     try:
         V = np.asarray(V, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -103,7 +103,7 @@ def validate_mesh(V: np.ndarray, elements: np.ndarray) -> None:
     ...
     bbweights.errors.MeshError: elements: element 0 [0, 1, 1] repeats a vertex index
     """
-    V = _check_vertices(V)
+    V = check_vertices(V)
     E = _check_elements(elements, len(V))
     d = V.shape[1]
     if d == 2 and E.shape[1] == 4:
@@ -183,7 +183,7 @@ def orient_triangles_2d(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     >>> orient_triangles_2d(V, np.array([[0, 2, 1]])).tolist()
     [[0, 1, 2]]
     """
-    V = _check_vertices(V)[:, :2]
+    V = check_vertices(V)[:, :2]
     F = _check_elements(F, len(V), "F", cols=(3,))
     a = simplex_signed_volumes(V, F)
     neg, pos = a < 0, a > 0
@@ -314,7 +314,7 @@ def check_closed_surface(V: np.ndarray, F: np.ndarray) -> None:
     ...
     bbweights.errors.MeshError: F: the surface is not closed: 3 edge(s) are used by one triangle only; first: edge (0, 2)
     """
-    V = _check_vertices(V)
+    V = check_vertices(V)
     F = _check_elements(F, len(V), "F", cols=(3,))
     H = _half_edges(F)
     key, inv, counts = unique_rows(np.sort(H, axis=1), return_inverse=True, return_counts=True)

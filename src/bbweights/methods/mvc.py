@@ -7,7 +7,7 @@ import numpy as np
 
 from ..errors import MeshError, RigError
 from ..geometry import bounding_box_diagonal, point_segment_distance, point_triangle_barycentric
-from ..rig import Rig, _joints_in
+from ..rig import Rig, joints_in
 from .registry import Method, register
 from .result import WeightsResult
 
@@ -84,7 +84,7 @@ def mean_value_weights(V: np.ndarray, rig: Rig, tol: float = 1e-6) -> WeightsRes
     """
     t0 = time.perf_counter()
     V = np.asarray(V, dtype=float)
-    C = _joints_in(V, rig)
+    C = joints_in(V, rig)
     P = rig.point_handles
     if len(rig.bones):
         raise RigError("mean value coordinates take cage handles only, but the rig has bones")

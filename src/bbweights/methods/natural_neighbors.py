@@ -7,7 +7,7 @@ import numpy as np
 
 from ..errors import InputError, RigError
 from ..geometry import bounding_box_diagonal
-from ..rig import Rig, _joints_in
+from ..rig import Rig, joints_in
 from .registry import Method, register
 from .result import WeightsResult
 
@@ -85,7 +85,7 @@ def natural_neighbor_weights(V: np.ndarray, rig: Rig, margin: float = 10.0, tol:
                                                   ("cage faces", rig.cage_faces)) if len(a)))
     if not margin > 0:
         raise InputError(f"margin must be > 0, got {margin!r}")
-    Cp = _joints_in(V, rig)[rig.point_handles]
+    Cp = joints_in(V, rig)[rig.point_handles]
     n, d = V.shape
     p = len(Cp)
     both = np.vstack([V, Cp])

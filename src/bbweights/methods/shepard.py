@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import InputError, RigError
 from ..geometry import bounding_box_diagonal, point_segment_distance, point_triangle_barycentric
-from ..rig import Rig, _joints_in
+from ..rig import Rig, joints_in
 from .registry import Method, MethodInput, register
 from .result import WeightsResult
 
@@ -78,7 +78,7 @@ def shepard_weights(V: np.ndarray, rig: Rig, power: float = DEFAULT_POWER, tol: 
     t0 = time.perf_counter()
     p = check_power(power)
     V = np.asarray(V, dtype=float)
-    C = _joints_in(V, rig)
+    C = joints_in(V, rig)
     if len(rig.cage_faces) and V.shape[1] != 3:
         raise RigError("cage faces need 3-D points")
     eps = tol * max(bounding_box_diagonal(np.vstack([V, C])), np.finfo(float).tiny)

@@ -82,12 +82,10 @@ class Factorization:
     backend : {"cholmod", "superlu"}
         ``"cholmod"`` is CHOLMOD's sparse Cholesky: simplicial LDL' for
         matrices with at most ``SIMPLICIAL_MAX_ROW_NNZ`` non-zeros per row
-        and at most ``SIMPLICIAL_MAX_ROWS`` rows (2-D meshes, woody: solves
-        1.4 to 1.7 times faster, factorizations 1.3 times slower than
-        supernodal, which pays where one factor serves many solves),
-        supernodal LL' for denser ones (3-D: 2.7 times faster to factor
-        than simplicial on the hand) and larger ones (faster to factor and
-        smaller).
+        and at most ``SIMPLICIAL_MAX_ROWS`` rows (2-D meshes: faster solves,
+        which pays where one factor serves many), supernodal LL' for denser
+        (3-D) and larger ones (faster to factor and smaller; the figures are
+        in docs/solver-design.md).
         ``"superlu"`` is scipy's LU (slow in 3-D).
     refine : int
         Steps of iterative refinement per solve. One step recovers the digits
@@ -98,9 +96,7 @@ class Factorization:
         the elimination tree) instead of computing a fill-reducing ordering;
         CHOLMOD only. For principal submatrices of a matrix whose
         fill-reducing order is known (:meth:`rank`), taking their rows in that
-        order fills about as little and saves the ordering: on the hand, the
-        analysis of the active-set solvers' free blocks takes a third of the
-        time. Otherwise CHOLMOD orders by AMD, or, for large 3-D matrices
+        order fills about as little and saves the ordering. Otherwise CHOLMOD orders by AMD, or, for large 3-D matrices
         (:func:`.ordering.prefers_nested_dissection`), METIS does
         (:func:`.ordering.nested_dissection`).
     postordered : bool

@@ -14,8 +14,8 @@ import numpy as np
 
 from ..errors import InputError, MeshError
 from ..rig import Rig
-from .figures import (_CMAP, _ProjectedSurface, _check_inputs, _draw_rig_2d, _panel_figure, _save,
-                      _style_panel, boundary_faces)
+from .figures import (CMAP, ProjectedSurface, check_inputs, draw_rig_2d, panel_figure, save_figure,
+                      style_panel, boundary_faces)
 
 __all__ = ["plot_comparison"]
 
@@ -117,7 +117,7 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
     F = T if dim == 2 else boundary_faces(T, V)      # what is drawn: the triangles, or the tets' surface
     columns = []
     for name in names:
-        Vd, F, W, rig, _ = _check_inputs(V, F, weights[name], rig, [handle], dim)
+        Vd, F, W, rig, _ = check_inputs(V, F, weights[name], rig, [handle], dim)
         if columns and W.shape != columns[0].shape:
             raise InputError(f"weights[{name!r}] has shape {W.shape}, but weights[{names[0]!r}] has "
                              f"{columns[0].shape}")
@@ -126,7 +126,7 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
     values = np.stack([W[:, handle] for W in columns], axis=1)
     # One fixed scale, [0, 1]: what lies beyond it by more than tol gets the under and over colours.
     norm = Normalize(0.0, 1.0)
-    cmap = colormaps[_CMAP].with_extremes(under=UNDER_COLOUR, over=OVER_COLOUR)
+    cmap = colormaps[CMAP].with_extremes(under=UNDER_COLOUR, over=OVER_COLOUR)
     below, above = bool(values.min() < -tol), bool(values.max() > 1.0 + tol)
     shown = np.where((values >= -tol) & (values <= 1.0 + tol), np.clip(values, 0.0, 1.0), values)
 
@@ -135,13 +135,13 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
         tri = Triangulation(Vd[:, 0], Vd[:, 1], F)
         where = Vd
     else:
-        surface = _ProjectedSurface.of(Vd, F, *view)
+        surface = ProjectedSurface.of(Vd, F, *view)
         lo, hi = surface.screen[:, :2].min(axis=0), surface.screen[:, :2].max(axis=0)
         where = surface.project(Vd)
     if ncols is None and len(names) <= 4:
         ncols = len(names)
     # Wider panels than the per-handle grids: there are few, and the differences are in the details.
-    fig, axes, extent = _panel_figure(Vd, lo, hi, len(names), ncols, title, panel_w=4.0)
+    fig, axes, extent = panel_figure(Vd, lo, hi, len(names), ncols, title, panel_w=4.0)
     pad = 0.03 * extent.max()
     levels = np.linspace(0.1, 0.9, 9)
     for ax, name, w, c in zip(axes.flat, names, values.T, shown.T):
@@ -157,12 +157,12 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
         else:
             surface.draw(ax, c, norm.vmin, norm.vmax, cmap=cmap)
         if rig is not None:
-            _draw_rig_2d(ax, rig if dim == 2 else surface.project_rig(rig), int(handle))
+            draw_rig_2d(ax, rig if dim == 2 else surface.project_rig(rig), int(handle))
         # Elements as given (tets in 3-D): extrema are counted on the whole mesh, not only its surface.
         hi_, lo_ = spurious_maxima_minima(T, w, b, tol)
         ax.scatter(*where[hi_[:, 0]].T, **MAXIMUM_STYLE)
         ax.scatter(*where[lo_[:, 0]].T, **MINIMUM_STYLE)
-        _style_panel(ax, name, lo, hi, pad)
+        style_panel(ax, name, lo, hi, pad)
         ax.set_title(f"{name}\n{int(hi_.sum())} spurious max, {int(lo_.sum())} min; "
                      f"w from {w.min():.3g} to {w.max():.3g}", fontsize=9)
     used = len(names)
@@ -183,5 +183,5 @@ def plot_comparison(V: np.ndarray, elements: np.ndarray, weights: Mapping[str, n
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
     if title:
         fig.suptitle(title)
-    _save(fig, path)
+    save_figure(fig, path)
     return fig

@@ -15,8 +15,8 @@ import numpy as np
 from ..errors import InputError, MeshError
 from ..geometry import boundary_faces, bounding_box_diagonal
 from ..rig import Rig
-from .figures import (_CMAP, _PLAIN, _ProjectedSurface, _as_index_array, _check_inputs, _check_view, _draw_rig_2d,
-                      _finish, _panel_figure, _panel_names, _save, _style_panel)
+from .figures import (CMAP, PLAIN, ProjectedSurface, as_index_array, check_inputs, check_view, draw_rig_2d,
+                      finish_figure, panel_figure, panel_names, save_figure, style_panel)
 from .image import posed_rig
 
 __all__ = ["plot_deformation"]
@@ -148,13 +148,13 @@ def plot_deformation(V: np.ndarray, F: np.ndarray, V_posed, W: np.ndarray | None
     if tets:
         if V.shape[1] != 3:
             raise MeshError(f"tetrahedra need 3-D vertices, got V of shape {V.shape}")
-        F = boundary_faces(_as_index_array(F, "F", 4, len(V)), V)
+        F = boundary_faces(as_index_array(F, "F", 4, len(V)), V)
     dim = 3 if tets or not _is_flat(panels.values(), V) else 2
 
     # Weights and rig are checked by the weight maps' validator; without W, a
     # zero column per handle stands in so that the same checks apply.
     m = rig.n_handles if isinstance(rig, Rig) else (np.shape(transforms) or (1,))[0]
-    _, F, Wc, rig, cols = _check_inputs(V, F, np.zeros((len(V), m)) if W is None else W, rig,
+    _, F, Wc, rig, cols = check_inputs(V, F, np.zeros((len(V), m)) if W is None else W, rig,
                                          None if handle is None else [handle], dim)
     if dim == 3 and len(F) == 0:
         raise MeshError("F has no faces: there is no surface to draw")
@@ -169,7 +169,7 @@ def plot_deformation(V: np.ndarray, F: np.ndarray, V_posed, W: np.ndarray | None
         w, label = None, None
     elif handle is not None:
         j = int(cols[0])
-        w, label = Wc[:, j], f"weight of {_panel_names(rig, cols)[0]}"
+        w, label = Wc[:, j], f"weight of {panel_names(rig, cols)[0]}"
     elif A is not None:
         w, label = Wc[:, moved].sum(axis=1), "moved handles' weight"
     else:
@@ -183,12 +183,12 @@ def plot_deformation(V: np.ndarray, F: np.ndarray, V_posed, W: np.ndarray | None
     if dim == 2:
         screens = [X[:, :2] for X in shapes]
     else:
-        elev, azim = _check_view(view)
-        surfaces = [_ProjectedSurface.of(X, F, elev, azim) for X in shapes]
+        elev, azim = check_view(view)
+        surfaces = [ProjectedSurface.of(X, F, elev, azim) for X in shapes]
         screens = [s.screen[:, :2] for s in surfaces]
     everything = np.vstack(screens)
     lo, hi = everything.min(axis=0), everything.max(axis=0)
-    fig, axes, extent = _panel_figure(everything, lo, hi, len(shapes), len(shapes), title, panel_w=3.4)
+    fig, axes, extent = panel_figure(everything, lo, hi, len(shapes), len(shapes), title, panel_w=3.4)
     pad = 0.03 * extent.max()
     for k, (ax, X, name, drawn) in enumerate(zip(axes.flat, screens, names, rigs)):
         if dim == 2:
@@ -196,7 +196,7 @@ def plot_deformation(V: np.ndarray, F: np.ndarray, V_posed, W: np.ndarray | None
             if w is None:
                 ax.tripcolor(tri, np.zeros(len(X)), shading="gouraud", cmap=_plain_cmap(), rasterized=True)
             else:
-                ax.tripcolor(tri, w, shading="gouraud", cmap=_CMAP, vmin=0.0, vmax=1.0, rasterized=True)
+                ax.tripcolor(tri, w, shading="gouraud", cmap=CMAP, vmin=0.0, vmax=1.0, rasterized=True)
                 inside = _LEVELS[(_LEVELS > w.min()) & (_LEVELS < w.max())]
                 if len(inside):
                     ax.tricontour(tri, w, levels=inside, colors="white", linewidths=0.6, alpha=0.7)
@@ -205,17 +205,17 @@ def plot_deformation(V: np.ndarray, F: np.ndarray, V_posed, W: np.ndarray | None
             if drawn is not None:
                 drawn = surfaces[k].project_rig(drawn)
         if drawn is not None:
-            _draw_rig_2d(ax, drawn, highlight)
-        _style_panel(ax, name, lo, hi, pad)
+            draw_rig_2d(ax, drawn, highlight)
+        style_panel(ax, name, lo, hi, pad)
     if w is None:
         if title:
             fig.suptitle(title)
-        _save(fig, path)
+        save_figure(fig, path)
         return fig
-    return _finish(fig, axes, len(shapes), title, path, label=label)
+    return finish_figure(fig, axes, len(shapes), title, path, label=label)
 
 
 def _plain_cmap():
     from matplotlib.colors import ListedColormap
 
-    return ListedColormap([_PLAIN])
+    return ListedColormap([PLAIN])

@@ -21,21 +21,21 @@ __all__ = ["plot_weights_2d", "plot_weights_3d", "boundary_faces"]
 
 #: Panels drawn when ``handles`` is None and the weights have more columns.
 MAX_DEFAULT_PANELS = 12
-_CMAP = "viridis"
+CMAP = "viridis"
 _HIGHLIGHT = "#ff3b30"   # red: absent from viridis, so the current handle stands out
 _BONE = "#f2f2f2"
-_PLAIN = "#c9a27e"       # a shape drawn without weights: a light clay colour
+PLAIN = "#c9a27e"       # a shape drawn without weights: a light clay colour
 _DPI = 120
 
 # ------------------------------------------------------------------ validation
 
-def _as_index_array(A, name: str, cols: int, n: int | None) -> np.ndarray:
+def as_index_array(A, name: str, cols: int, n: int | None) -> np.ndarray:
     if A is None or np.asarray(A).ndim != 2:
         raise MeshError(f"{name} must have shape (k, {cols}), got {np.shape(A)}")
     return index_array(A, name, cols, n, error=MeshError)
 
 
-def _check_inputs(V, F, W, rig: Rig | None, handles, dim: int):
+def check_inputs(V, F, W, rig: Rig | None, handles, dim: int):
     """Validated ``(V (n, dim), F, W (n, m), rig, chosen columns)``; never copies needlessly or writes."""
     V = np.asarray(V, dtype=float)
     if V.ndim != 2 or V.shape[1] not in ((2, 3) if dim == 2 else (3,)) or len(V) == 0:
@@ -48,7 +48,7 @@ def _check_inputs(V, F, W, rig: Rig | None, handles, dim: int):
             raise MeshError("V has 3 columns but its z coordinates are not constant: "
                             "use plot_weights_3d for 3-D shapes")
         V = V[:, :2]
-    F = _as_index_array(F, "F", 3, len(V))
+    F = as_index_array(F, "F", 3, len(V))
     W = np.asarray(W, dtype=float)
     if W.ndim == 1:
         W = W[:, None]
@@ -75,7 +75,7 @@ def _check_inputs(V, F, W, rig: Rig | None, handles, dim: int):
     return V, F, W, rig, cols.astype(np.int64)
 
 
-def _grid(k: int, ncols: int | None, aspect: float) -> tuple[int, int]:
+def panel_grid(k: int, ncols: int | None, aspect: float) -> tuple[int, int]:
     """Rows and columns for ``k`` panels of height/width ``aspect``, near-square overall."""
     if ncols is None:
         ncols = int(np.ceil(np.sqrt(k * aspect)))
@@ -85,13 +85,13 @@ def _grid(k: int, ncols: int | None, aspect: float) -> tuple[int, int]:
     return int(np.ceil(k / ncols)), ncols
 
 
-def _panel_names(rig: Rig | None, cols: np.ndarray) -> list[str]:
+def panel_names(rig: Rig | None, cols: np.ndarray) -> list[str]:
     """Panel titles: :meth:`Rig.handle_names`, or ``"handle j"`` (the same numbering) without a rig."""
     names = rig.handle_names() if rig is not None else None
     return [names[j] if names else f"handle {j}" for j in cols]
 
 
-def _save(fig, path) -> None:
+def save_figure(fig, path) -> None:
     if path is None:
         return
     try:
@@ -104,12 +104,12 @@ def _scalar_mappable():
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
 
-    return ScalarMappable(norm=Normalize(0.0, 1.0), cmap=_CMAP)
+    return ScalarMappable(norm=Normalize(0.0, 1.0), cmap=CMAP)
 
 
 # ------------------------------------------------------------------ 2-D
 
-def _style_panel(ax, name: str, lo, hi, pad: float) -> None:
+def style_panel(ax, name: str, lo, hi, pad: float) -> None:
     """Title, framing and no axes: a weight map is a picture, not a plot."""
     ax.set_title(name, fontsize=9)
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
@@ -121,18 +121,18 @@ def _style_panel(ax, name: str, lo, hi, pad: float) -> None:
         spine.set_visible(False)
 
 
-def _finish(fig, axes, used: int, title, path, label: str = "weight"):
+def finish_figure(fig, axes, used: int, title, path, label: str = "weight"):
     """Drop unused panels, add the shared colour bar and title, save when asked."""
     for ax in axes.flat[used:]:
         ax.remove()
     fig.colorbar(_scalar_mappable(), ax=axes.ravel()[:used].tolist(), shrink=0.8, label=label)
     if title:
         fig.suptitle(title)
-    _save(fig, path)
+    save_figure(fig, path)
     return fig
 
 
-def _draw_rig_2d(ax, rig: Rig, column: int) -> None:
+def draw_rig_2d(ax, rig: Rig, column: int) -> None:
     import matplotlib.patheffects as pe
 
     C = rig.joints[:, :2]
@@ -210,27 +210,27 @@ def plot_weights_2d(V: np.ndarray, F: np.ndarray, W: np.ndarray, rig: Rig | None
     """
     from matplotlib.tri import Triangulation
 
-    V, F, W, rig, cols = _check_inputs(V, F, W, rig, handles, dim=2)
+    V, F, W, rig, cols = check_inputs(V, F, W, rig, handles, dim=2)
     lo, hi = V.min(axis=0), V.max(axis=0)
-    fig, axes, extent = _panel_figure(V, lo, hi, len(cols), ncols, title)
+    fig, axes, extent = panel_figure(V, lo, hi, len(cols), ncols, title)
     tri = Triangulation(V[:, 0], V[:, 1], F)
     levels = np.linspace(0.1, 0.9, 9)
     pad = 0.03 * extent.max()
-    for ax, j, name in zip(axes.flat, cols, _panel_names(rig, cols)):
+    for ax, j, name in zip(axes.flat, cols, panel_names(rig, cols)):
         w = W[:, j]
-        ax.tripcolor(tri, w, shading="gouraud", cmap=_CMAP, vmin=0.0, vmax=1.0, rasterized=True)
+        ax.tripcolor(tri, w, shading="gouraud", cmap=CMAP, vmin=0.0, vmax=1.0, rasterized=True)
         inside = levels[(levels > w.min()) & (levels < w.max())]
         if len(inside):
             ax.tricontour(tri, w, levels=inside, colors="white", linewidths=0.6, alpha=0.7)
         if rig is not None:
-            _draw_rig_2d(ax, rig, int(j))
-        _style_panel(ax, name, lo, hi, pad)
-    return _finish(fig, axes, len(cols), title, path)
+            draw_rig_2d(ax, rig, int(j))
+        style_panel(ax, name, lo, hi, pad)
+    return finish_figure(fig, axes, len(cols), title, path)
 
 
 # ------------------------------------------------------------------ 3-D
 
-def _check_view(view) -> tuple[float, float]:
+def check_view(view) -> tuple[float, float]:
     """(elevation, azimuth) in degrees from ``view``, or InputError."""
     try:
         elev, azim = (float(x) for x in view)
@@ -312,24 +312,24 @@ def plot_weights_3d(V: np.ndarray, F_surface: np.ndarray, W: np.ndarray, rig: Ri
     >>> len(fig.axes)  # two panels and the colour bar
     3
     """
-    V, F, W, rig, cols = _check_inputs(V, F_surface, W, rig, handles, dim=3)
-    elev, azim = _check_view(view)
+    V, F, W, rig, cols = check_inputs(V, F_surface, W, rig, handles, dim=3)
+    elev, azim = check_view(view)
     if len(F) == 0:
         raise MeshError("F_surface is empty: there is no surface to draw")
 
-    surface = _ProjectedSurface.of(V, F, elev, azim)
+    surface = ProjectedSurface.of(V, F, elev, azim)
     lo, hi = surface.screen[:, :2].min(axis=0), surface.screen[:, :2].max(axis=0)
-    fig, axes, extent = _panel_figure(V, lo, hi, len(cols), ncols, title)
+    fig, axes, extent = panel_figure(V, lo, hi, len(cols), ncols, title)
     pad = 0.03 * extent.max()
-    for ax, j, name in zip(axes.flat, cols, _panel_names(rig, cols)):
+    for ax, j, name in zip(axes.flat, cols, panel_names(rig, cols)):
         surface.draw(ax, W[:, j])
         if rig is not None:
-            _draw_rig_2d(ax, surface.project_rig(rig), int(j))
-        _style_panel(ax, name, lo, hi, pad)
-    return _finish(fig, axes, len(cols), title, path)
+            draw_rig_2d(ax, surface.project_rig(rig), int(j))
+        style_panel(ax, name, lo, hi, pad)
+    return finish_figure(fig, axes, len(cols), title, path)
 
 
-def _panel_figure(V: np.ndarray, lo: np.ndarray, hi: np.ndarray, k: int, ncols: int | None, title,
+def panel_figure(V: np.ndarray, lo: np.ndarray, hi: np.ndarray, k: int, ncols: int | None, title,
                   panel_w: float = 2.8):
     """A constrained-layout Figure with ``k`` panels ``panel_w`` inches wide framing ``lo..hi``.
 
@@ -339,20 +339,20 @@ def _panel_figure(V: np.ndarray, lo: np.ndarray, hi: np.ndarray, k: int, ncols: 
 
     extent = np.maximum(hi - lo, 1e-12 * max(bounding_box_diagonal(V), np.finfo(float).tiny))
     aspect = float(np.clip(extent[1] / extent[0], 0.25, 4.0))
-    nrows, ncols = _grid(k, ncols, aspect)
+    nrows, ncols = panel_grid(k, ncols, aspect)
     fig = Figure(figsize=(panel_w * ncols + 0.8, panel_w * aspect * nrows + (0.5 if title else 0.2)),
                  layout="constrained")
     return fig, fig.subplots(nrows, ncols, squeeze=False), extent
 
 
-class _ProjectedSurface:
+class ProjectedSurface:
     """A surface seen by an orthographic camera, faces sorted far to near and shaded (painter's algorithm)."""
 
     def __init__(self, R, screen, faces, shade):
         self.R, self.screen, self.faces, self.shade = R, screen, faces, shade
 
     @classmethod
-    def of(cls, V: np.ndarray, F: np.ndarray, elev: float, azim: float) -> "_ProjectedSurface":
+    def of(cls, V: np.ndarray, F: np.ndarray, elev: float, azim: float) -> "ProjectedSurface":
         R = _camera(elev, azim)
         S = V @ R.T                                            # screen x, screen y, depth
         order = np.argsort(S[F, 2].mean(axis=1), kind="stable")  # far faces first
@@ -377,10 +377,10 @@ class _ProjectedSurface:
         from matplotlib.colors import to_rgba
 
         if w is None:
-            colors = np.tile(to_rgba(_PLAIN), (len(self.faces), 1))
+            colors = np.tile(to_rgba(PLAIN), (len(self.faces), 1))
         else:
             t = (w[self.faces].mean(axis=1) - vmin) / max(vmax - vmin, np.finfo(float).tiny)
-            colors = colormaps[_CMAP](np.clip(t, 0.0, 1.0)) if cmap is None else cmap(t)
+            colors = colormaps[CMAP](np.clip(t, 0.0, 1.0)) if cmap is None else cmap(t)
         colors[:, :3] *= self.shade[:, None]
         # Edges in the face colour close the hairline seams antialiasing leaves between faces.
         ax.add_collection(PolyCollection(self.screen[self.faces][:, :, :2], facecolors=colors,
@@ -391,7 +391,7 @@ class _ProjectedSurface:
         return np.asarray(X, dtype=float) @ self.R[:2].T
 
     def project_rig(self, rig: Rig) -> Rig:
-        """The rig on the screen (2-D joints), for :func:`_draw_rig_2d`."""
+        """The rig on the screen (2-D joints), for :func:`draw_rig_2d`."""
         return Rig(joints=self.project(rig.joints), bones=rig.bones, cage_edges=rig.cage_edges,
                    pseudo_edges=rig.pseudo_edges)
 

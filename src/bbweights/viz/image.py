@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import InputError, RigError
 from ..rig import Rig
-from .figures import _CMAP, _check_inputs, _draw_rig_2d, _finish, _grid, _panel_names, _save
+from .figures import CMAP, check_inputs, draw_rig_2d, finish_figure, panel_grid, panel_names, save_figure
 
 __all__ = ["plot_image_weights", "plot_image_pose", "posed_rig"]
 
@@ -106,7 +106,7 @@ def plot_image_weights(image, V: np.ndarray, F: np.ndarray, W: np.ndarray, rig: 
     from ..deform.image import rasterize_triangles
 
     A = _as_rgba(image)
-    V, F, W, rig, cols = _check_inputs(V, F, W, rig, handles, dim=2)
+    V, F, W, rig, cols = check_inputs(V, F, W, rig, handles, dim=2)
     h, w = A.shape[:2]
     grey = 0.6 + 0.4 * (A[:, :, :3] @ np.array([0.299, 0.587, 0.114]))
     # The weights at every pixel centre the mesh covers, from the mesh's own barycentric coordinates.
@@ -115,18 +115,18 @@ def plot_image_weights(image, V: np.ndarray, F: np.ndarray, W: np.ndarray, rig: 
     Wpix[pixel] = np.einsum("kc,kcj->kj", bary, W[F[tri]][:, :, cols])
     covered = np.zeros(h * w, bool)
     covered[pixel] = True
-    cmap = colormaps[_CMAP]
+    cmap = colormaps[CMAP]
     lo = np.minimum(V.min(axis=0), 0.0)
     hi = np.maximum(V.max(axis=0), [w, h])
     aspect = float(np.clip((hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-12), 0.25, 4.0))
-    nrows, ncols = _grid(len(cols), ncols, aspect)
+    nrows, ncols = panel_grid(len(cols), ncols, aspect)
     panel_w = 2.8
     fig = Figure(figsize=(panel_w * ncols + 0.8, panel_w * aspect * nrows + (0.5 if title else 0.2)),
                  layout="constrained")
     axes = fig.subplots(nrows, ncols, squeeze=False)
     tri_obj = Triangulation(V[:, 0], V[:, 1], F)
     levels = np.linspace(0.1, 0.9, 9)
-    for k, (ax, j, name) in enumerate(zip(axes.flat, cols, _panel_names(rig, cols))):
+    for k, (ax, j, name) in enumerate(zip(axes.flat, cols, panel_names(rig, cols))):
         # Weight colours over the greyed picture where the mesh is, the picture's alpha outside.
         colour = cmap(np.clip(np.nan_to_num(Wpix[:, k]), 0.0, 1.0))[:, :3].reshape(h, w, 3)
         mix = np.where(covered.reshape(h, w, 1), 0.25 * grey[:, :, None] + 0.75 * colour,
@@ -138,9 +138,9 @@ def plot_image_weights(image, V: np.ndarray, F: np.ndarray, W: np.ndarray, rig: 
         if len(inside):
             ax.tricontour(tri_obj, wj, levels=inside, colors="white", linewidths=0.6, alpha=0.7, zorder=3)
         if rig is not None:
-            _draw_rig_2d(ax, rig, int(j))
+            draw_rig_2d(ax, rig, int(j))
         _frame(ax, lo, hi, name)
-    return _finish(fig, axes, len(cols), title, path)
+    return finish_figure(fig, axes, len(cols), title, path)
 
 
 def posed_rig(rig: Rig, transforms: np.ndarray) -> Rig:
@@ -248,9 +248,9 @@ def plot_image_pose(before, after, rig: Rig | None = None, transforms: np.ndarra
         _checkerboard(ax, lo, hi, cell)
         ax.imshow(picture, extent=extent, interpolation="bilinear", zorder=1)
         if drawn is not None:
-            _draw_rig_2d(ax, drawn, -1)
+            draw_rig_2d(ax, drawn, -1)
         _frame(ax, lo, hi, name)
     if title:
         fig.suptitle(title)
-    _save(fig, path)
+    save_figure(fig, path)
     return fig

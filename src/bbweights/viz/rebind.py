@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import _ProjectedSurface, _save
+from .figures import ProjectedSurface, save_figure
 
 __all__ = ["plot_rebind_sheet"]
 
@@ -86,7 +86,7 @@ def plot_rebind_sheet(rebinding, path: str | Path | None = None, animation=None,
     elev, azim = view
 
     def draw(ax, X, w, title, vmax=1.0):
-        surf = _ProjectedSurface.of(_z_up(X), F, elev, azim)
+        surf = ProjectedSurface.of(_z_up(X), F, elev, azim)
         surf.draw(ax, w, 0.0, vmax)
         lo, hi = surf.screen[:, :2].min(axis=0), surf.screen[:, :2].max(axis=0)
         pad = 0.04 * float((hi - lo).max())
@@ -109,5 +109,5 @@ def plot_rebind_sheet(rebinding, path: str | Path | None = None, animation=None,
                 axes[r, c].remove()
     fig.suptitle(f"{Path(asset.path).name}: {len(ch.vertices):,} vertices, {len(ch.skeleton.joints)} joints, "
                  f"{rebinding.limit.influences} influences", fontsize=10)
-    _save(fig, path)
+    save_figure(fig, path)
     return fig
