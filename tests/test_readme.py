@@ -302,6 +302,8 @@ class ReadmeSession:
 
 
 BLOCKS = readme_blocks(README.read_text(encoding="utf-8"))
+# The blocks build on each other in one folder: under pytest-xdist they all run in one process, in order.
+pytestmark = pytest.mark.xdist_group("readme")
 
 
 @pytest.fixture(scope="module")
