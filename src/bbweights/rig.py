@@ -466,7 +466,7 @@ def boundary_conditions(V: np.ndarray, rig: Rig, tol: float = 1e-6, warn_partial
         v = int(np.argmin(d))
         if d[v] > eps:
             raise RigError(
-                f"point handle {col} (joint {int(j)} at {np.array2string(C[j], precision=6)}) is not on a mesh "
+                f"{names[col]} at {np.array2string(C[j], precision=6)} is not on a mesh "
                 f"vertex: the nearest vertex {v} is {d[v]:.6g} away ({100 * d[v] / scale:.3g}% of the shape's size); "
                 "mesh the shape with the handles embedded")
         claim(np.array([v]), col, names[col])

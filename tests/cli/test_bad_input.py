@@ -160,7 +160,7 @@ def point_outside_2d(d):
     write_tgf(d / "far.tgf", [[0., 0, 0], [3, 0.5, 0]])
     # The nearest vertex of the square to (3, 0.5) is a corner, sqrt(4 + 0.25) away.
     distance = f"{np.hypot(2.0, 0.5):.6g}"
-    return [square_mesh(d), "--handles", d / "far.tgf"], [r"far\.tgf", r"point handle", re.escape(distance)]
+    return [square_mesh(d), "--handles", d / "far.tgf"], [r"far\.tgf", r"handle 1 \(point, joint 1\)", re.escape(distance)]
 
 
 def point_outside_3d_surface(d):

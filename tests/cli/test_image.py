@@ -103,7 +103,7 @@ def handle_outside(d, tmp):
     Rig(joints=[[60.0, 60.0], [2.0, 2.0]]).to_file(tmp / "out.tgf")
     write_matrix(tmp / "t.dmat", np.zeros((2, 2)))
     return [d / "in.png", "--handles", tmp / "out.tgf", "--pose", tmp / "t.dmat"], \
-        [r"out\.tgf", r"point handle 1 .* outside", "pixel coordinates"]
+        [r"out\.tgf", r"handle 1 \(point, joint 1\) .* outside", "pixel coordinates"]
 
 
 def pose_shape_mismatch(d, tmp):

@@ -108,7 +108,7 @@ def test_cage_edge_is_a_chain_of_mesh_edges():
 
 
 def test_handles_outside_raise():
-    with pytest.raises(RigError, match="point handle 2 .* outside"):
+    with pytest.raises(RigError, match=r"handle 0 \(point, joint 2\) .* outside"):
         triangulate_outline(SQUARE, rig=Rig(joints=[[0.2, 0.2], [0.3, 0.3], [2.0, 2.0]],
                                             bones=[[0, 1]]))
     with pytest.raises(RigError, match="bone 0 .* entirely outside"):

@@ -183,9 +183,10 @@ def _embed_rig(pslg: _PSLG, rig) -> None:
         return
     diag = pslg.tol / SNAP_TOLERANCE
     C = _joints_2d(rig, diag)
-    for j in rig.point_handles:
+    names = rig.handle_names()
+    for col, j in enumerate(rig.point_handles):
         if pslg.vertex(C[j]) is None:
-            raise RigError(f"rig: point handle {int(j)} at {C[j].tolist()} lies outside the shape")
+            raise RigError(f"rig: {names[col]} at {C[j].tolist()} lies outside the shape")
     for e, (a, b) in enumerate(rig.bones):
         pslg.add_chain(C[a], C[b], f"bone {e} (joints {int(a)} -> {int(b)})")
     for e, (a, b) in enumerate(rig.cage_edges):
