@@ -413,6 +413,21 @@ def close_pairs(A: np.ndarray, B: np.ndarray, r: float) -> tuple[np.ndarray, np.
     return i[key], j[key], dist[key]
 
 
+def enclosed_volume(V: np.ndarray, F: np.ndarray) -> float:
+    """The volume a closed, consistently oriented triangle surface ``(V (n, 3), F (f, 3))`` encloses.
+
+    The divergence theorem over the triangles, with the vertices centred first (the sum is the same
+    for a closed surface, with less cancellation); the absolute value, so either orientation will do.
+
+    >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> enclosed_volume(V, np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]]))
+    0.16666666666666666
+    """
+    X = np.asarray(V, dtype=float)
+    X = (X - X.mean(axis=0))[np.asarray(F)]
+    return abs(float(np.einsum("ij,ij->i", X[:, 0], np.cross(X[:, 1], X[:, 2])).sum())) / 6.0
+
+
 def boundary_faces(T: np.ndarray, V: np.ndarray | None = None) -> np.ndarray:
     """Boundary triangles of a tet mesh: faces used by exactly one tet, oriented outward.
 

@@ -9,7 +9,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError, MeshError, RigError
-from ..geometry import bounding_box_diagonal
+from ..geometry import bounding_box_diagonal, enclosed_volume
 from ..rig import BoundaryConditions, Rig
 from .options import MeshingOptions, meshing_options
 from .tetrahedralize import tetrahedralize_surface
@@ -346,8 +346,7 @@ def _tetgen_volume(V: np.ndarray, F: np.ndarray, resolution) -> float:
     from .carve import EDGE_RANGE
 
     diag = bounding_box_diagonal(V)
-    X = V[np.asarray(F)]
-    enclosed = abs(float(np.einsum("ij,ij->i", X[:, 0], np.cross(X[:, 1], X[:, 2])).sum()) / 6.0)
+    enclosed = enclosed_volume(V, F)
     r = float(resolution)
     if r <= EDGE_RANGE[1]:
         h = r * diag

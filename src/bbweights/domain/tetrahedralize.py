@@ -14,7 +14,8 @@ import numpy as np
 
 from .._optional import require
 from ..errors import InputError, MeshError, RigError
-from ..geometry import bounding_box_diagonal, close_pairs, simplex_signed_volumes
+from ..geometry import (boundary_faces, bounding_box_diagonal, close_pairs, enclosed_volume,
+                        simplex_signed_volumes)
 from .embed import clip_to_inside, handle_samples
 from .inside import winding_number
 from .tetgen_call import run_tetgen
@@ -229,7 +230,7 @@ def tetrahedralize_surface(V: np.ndarray, F: np.ndarray, rig=None, switches: str
                         f"use 'Y' to keep the surface and avoid points on or near it")
     # Back to the input's order and coordinates: canonical vertex i is input point order[i].
     steiner = nodes[len(points):] * diag + centre
-    on_surface = np.setdiff1d(_boundary_vertices(T), np.arange(len(points))) - len(points)
+    on_surface = np.setdiff1d(boundary_faces(T), np.arange(len(points))) - len(points)
     if len(on_surface):
         steiner[on_surface] = _onto_input_faces(nodes[len(points):][on_surface], P, faces, points[order])
     index = np.concatenate([order, np.arange(len(points), len(nodes))])
@@ -265,20 +266,11 @@ def _check_memory(V: np.ndarray, F: np.ndarray, diag: float, bound: float) -> No
     """Refuse a volume bound that would make TetGen use more memory than this machine has."""
     from ..resources import require_memory
 
-    X = (V - V.mean(axis=0)) / diag
-    enclosed = abs(float(np.einsum("ij,ij->i", X[F[:, 0]], np.cross(X[F[:, 1]], X[F[:, 2]])).sum())) / 6.0
-    tetrahedra = TETRAHEDRA_PER_BOUND * enclosed / bound
+    tetrahedra = TETRAHEDRA_PER_BOUND * enclosed_volume(V, F) / diag ** 3 / bound
     require_memory(TETGEN_BYTES_PER_TETRAHEDRON * tetrahedra,
                    f"TetGen's volume of about {tetrahedra:,.0f} tetrahedra (a volume bound of "
                    f"{bound * diag ** 3:.3g})",
                    "use a larger volume bound (the 'a' of the TetGen switches, max_volume, or --resolution)")
-
-
-def _boundary_vertices(T: np.ndarray) -> np.ndarray:
-    """The vertices on the boundary of the tetrahedra ``T``: in a triangle that only one of them has."""
-    faces = np.sort(np.vstack([T[:, [1, 2, 3]], T[:, [0, 2, 3]], T[:, [0, 1, 3]], T[:, [0, 1, 2]]]), axis=1)
-    unique, count = np.unique(faces, axis=0, return_counts=True)
-    return np.unique(unique[count == 1])
 
 
 def _onto_input_faces(X: np.ndarray, P: np.ndarray, faces: np.ndarray, original: np.ndarray) -> np.ndarray:
@@ -287,17 +279,12 @@ def _onto_input_faces(X: np.ndarray, P: np.ndarray, faces: np.ndarray, original:
     Each keeps its barycentric coordinates in the face it lies on, so a point that TetGen added to
     the surface lies on the input's (not rounded) face, to rounding.
     """
+    from .transfer import triangle_barycentric
     from .triangle_tree import TriangleTree
 
     _, face, Q = TriangleTree(P, faces).closest_points(X)
-    A, B, C = (P[faces[face, i]] for i in range(3))
-    e1, e2, q = B - A, C - A, Q - A
-    d11, d12, d22 = (np.einsum("ij,ij->i", u, v) for u, v in ((e1, e1), (e1, e2), (e2, e2)))
-    q1, q2 = np.einsum("ij,ij->i", q, e1), np.einsum("ij,ij->i", q, e2)
-    det = d11 * d22 - d12 ** 2
-    s, t = (d22 * q1 - d12 * q2) / det, (d11 * q2 - d12 * q1) / det
-    a, b, c = (original[faces[face, i]] for i in range(3))
-    return a + s[:, None] * (b - a) + t[:, None] * (c - a)
+    bary = triangle_barycentric(Q, *(P[faces[face, i]] for i in range(3)))
+    return np.einsum("ki,kij->kj", bary, original[faces[face]])
 
 
 def _check_no_intersections(V: np.ndarray, F: np.ndarray) -> None:
