@@ -13,7 +13,7 @@ from bbweights.domain import tetgen_call
 from bbweights.domain.tetrahedralize import _without_flat
 from bbweights.errors import MeshError, RigError
 from bbweights.examples import limb_3d
-from bbweights.io.mesh import MeshData, read_mesh
+from bbweights.io.mesh import MeshData, read_mesh, write_mesh
 from bbweights.pipeline import compute_weights
 from bbweights.rig import Rig
 
@@ -33,12 +33,6 @@ def _two_copies(V, F, shift):
     """Two copies of ``(V, F)``, the second moved along x by ``shift`` times the shape's largest extent."""
     d = float(np.ptp(V, axis=0).max())
     return np.vstack([V, V + [shift * d, 0.0, 0.0]]), np.vstack([F, F + len(V)])
-
-
-def _write_obj(path, V, F):
-    with open(path, "w") as f:
-        f.writelines("v %r %r %r\n" % tuple(float(x) for x in v) for v in V)
-        f.writelines("f %d %d %d\n" % tuple(t) for t in np.asarray(F) + 1)
 
 
 def _quiet(fn, *args, **kwargs):
@@ -76,7 +70,7 @@ def test_overlapping_copies_of_the_bunny_never_kill_the_process(tmp_path):
     with pytest.raises(MeshError, match="pairs of the surface's triangles intersect"):
         tetrahedralize_surface(V2, F2, rig)
     obj = tmp_path / "two.obj"
-    _write_obj(obj, V2, F2)
+    write_mesh(obj, V2, F2)
     for command in (["weights", str(obj), "--handles", str(BUNNY_RIG), "--domain", "tetgen",
                      "-o", str(tmp_path / "w.dmat")],
                     ["compare", str(obj), "--handles", str(BUNNY_RIG), "--domain", "tetgen", "--methods", "bbw",

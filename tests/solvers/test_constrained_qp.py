@@ -33,6 +33,15 @@ def grid_laplacian_problem(k: int, seed: int):
     return H, f, rng
 
 
+def grid_order_problem(k: int, seed: int):
+    """``grid_laplacian_problem`` with ``0 <= x <= 1`` and each grid row non-decreasing to the right."""
+    H, f, rng = grid_laplacian_problem(k, seed)
+    n = k * k
+    idx = np.arange(n).reshape(k, k)
+    order = np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1)  # x[i, j+1] >= x[i, j]
+    return H, f, LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order), rng
+
+
 @pytest.mark.parametrize("seed", range(12))
 def test_random_problems_match_clarabel(seed):
     rng = np.random.default_rng(seed)
@@ -60,12 +69,7 @@ def test_random_problems_match_clarabel(seed):
 def test_order_constraints_on_a_grid_converge_without_fallback(seed):
     """The problem class of monotonic weights: chains of order constraints on a mesh-like matrix."""
     k = 12
-    H, f, rng = grid_laplacian_problem(k, seed)
-    n = k * k
-    idx = np.arange(n).reshape(k, k)
-    # "up" is to the right along each row: x[i, j+1] >= x[i, j]
-    order = np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1)
-    c = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order)
+    H, f, c, rng = grid_order_problem(k, seed)
     ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None)).solve(f[:, None], c)
     ref = reference(H, f, c)
     assert ours.success, ours.message
@@ -120,12 +124,7 @@ def test_bad_constraints_are_refused():
 
 @pytest.mark.parametrize("seed", range(2))
 def test_order_constrained_answers_carry_a_certified_gap(seed):
-    k = 10
-    H, f, _ = grid_laplacian_problem(k, seed)
-    n = k * k
-    idx = np.arange(n).reshape(k, k)
-    order = np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1)
-    c = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order)
+    H, f, c, _ = grid_order_problem(10, seed)
     ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c, offset=2.0)
     ref = reference(H, f, c)
     assert ours.success and np.isfinite(ours.duality_gap[0]) and ours.duality_gap[0] <= 1e-9
@@ -144,11 +143,7 @@ def test_constrained_options_of_another_solver_are_refused():
 
 
 def test_a_column_that_runs_out_of_steps_without_a_fallback_says_so():
-    k = 10
-    H, f, _ = grid_laplacian_problem(k, 1)
-    n = k * k
-    idx = np.arange(n).reshape(k, k)
-    c = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1))
+    H, f, c, _ = grid_order_problem(10, 1)
     r = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, max_iter=1, workers=1)).solve(f[:, None], c)
     assert r.status is QPStatus.MAX_ITERATIONS and "max_iterations" in r.message
     assert r.duality_gap[0] > 0  # certified from the last step's multipliers, if large
@@ -157,11 +152,7 @@ def test_a_column_that_runs_out_of_steps_without_a_fallback_says_so():
 def test_a_column_that_cycles_in_the_careful_rule_too_is_reported_as_cycled():
     # This problem's active sets cycle (even releasing one constraint per step): CYCLED, where the status
     # used to say MAX_ITERATIONS after 12 of 300 steps; with the fallback, Clarabel's answer is polished.
-    k = 10
-    H, f, _ = grid_laplacian_problem(k, 2)
-    n = k * k
-    idx = np.arange(n).reshape(k, k)
-    c = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1))
+    H, f, c, _ = grid_order_problem(10, 2)
     r = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c)
     assert r.status is QPStatus.CYCLED and "cycled" in r.message and r.iterations[0] < 300
     helped = ConstrainedQP(H, ConstrainedQPOptions(workers=1)).solve(f[:, None], c)
