@@ -174,15 +174,17 @@ def test_options_and_warm_starts_for_the_solves_with_user_constraints(character)
         bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=bounds, options=BoxQPOptions())
     with pytest.raises(ConvergenceError):
         bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=bounds, options=ReferenceOptions(max_iter=1))
-    # Per handle with rows: the constrained solver's options, used (one step, no fallback, cannot converge).
+    # Per handle with rows: the constrained solver's options, used (one step, no fallback, no gap stop: it
+    # cannot converge).
     with pytest.raises(InputError, match="BoxQPOptions do not apply to the per-handle solve with user rows; use "
                                          "ConstrainedQPOptions"):
         bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=rows, normalize=False, options=BoxQPOptions())
     with pytest.raises(ConvergenceError):
         bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=rows, normalize=False,
-                                   options=ConstrainedQPOptions(max_iter=1, fallback=None))
+                                   options=ConstrainedQPOptions(max_iter=1, fallback=None, gap_tol=0.0))
     # Per handle with bounds only: the box solver's.
     with pytest.raises(InputError, match="ConstrainedQPOptions do not apply to the per-handle solve with user "
                                          "bounds; use BoxQPOptions"):
         bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=bounds, normalize=False,
                                    options=ConstrainedQPOptions())
+

@@ -10,6 +10,7 @@ from bbweights.methods import biharmonic_weights, bounded_biharmonic_weights, mo
 from bbweights.methods.monotonic import harmonic_representative, monotonicity_pairs, repair_extrema
 from bbweights.methods.problem import WeightProblem
 from bbweights.solvers.box_qp import BoxQPOptions
+from bbweights.solvers.constrained_qp import ConstrainedQPOptions
 from tests.conftest import case_domain, shared_cases
 
 # bbw's energies are certified within this relative gap of its optimum, which bounds monotonic's from below.
@@ -51,7 +52,9 @@ def test_no_spurious_extrema_and_energy_matches_clarabel(order):
     V, T, b, bc = bumpy_square(seed=1)
     P = WeightProblem.build(V, T, b, bc, order=order)
     ours = monotonic_weights(V, T, b, bc, order=order, problem=P)
-    assert ours.solver.success and np.max(ours.solver.kkt_residual) <= 1e-9
+    # Each column stops at a feasible point whose certified gap meets the tolerance, or at a KKT point.
+    assert ours.solver.success
+    assert np.all((ours.solver.duality_gap <= ConstrainedQPOptions().gap_tol) | (ours.solver.kkt_residual <= 1e-9))
     # Clarabel on the same problem is the reference (at k = 3 too, its objective scaled to O(1)).
     ref = monotonic_weights(V, T, b, bc, order=order, problem=P, solver="clarabel", normalize=False)
     assert not spurious_extrema(T, ours.raw, b).any()
@@ -79,6 +82,27 @@ def test_no_spurious_extrema_and_energy_matches_clarabel(order):
     # The monotonic energy is an upper bound of bbw's (bbw has fewer constraints).
     bbw = bounded_biharmonic_weights(V, T, b, bc, order=order, problem=P)
     assert np.all(ours.energy >= bbw.energy * (1 - BBW_GAP))
+
+
+@pytest.mark.parametrize("order", [2, 3])
+def test_gap_stop_matches_the_exact_kkt_point(order):
+    """The certified-gap stop (the default) against the exact stop at a KKT point (gap_tol=0)."""
+    V, T, b, bc = bumpy_square(seed=3)
+    P = WeightProblem.build(V, T, b, bc, order=order)
+    tol = 1e-13 if order >= 3 else 1e-11  # the tolerance solve_columns takes for k >= 3
+    exact = monotonic_weights(V, T, b, bc, order=order, problem=P, normalize=False,
+                              options=ConstrainedQPOptions(gap_tol=0.0, tol=tol))
+    fast = monotonic_weights(V, T, b, bc, order=order, problem=P, normalize=False,
+                             options=ConstrainedQPOptions(tol=tol))
+    assert exact.solver.success and np.max(exact.solver.kkt_residual) <= 1e-9
+    assert fast.solver.total_iterations <= exact.solver.total_iterations
+    # The gap certifies the energy: within gap_tol of the exact optimum, never below it by more than rounding.
+    total = fast.energy
+    assert np.all(fast.energy - exact.energy <= ConstrainedQPOptions().gap_tol * np.abs(total) + 1e-12)
+    assert np.all(fast.energy - exact.energy >= -1e-9 * np.abs(total))
+    # Feasible exactly: bounds, and no spurious extremum.
+    assert fast.raw.min() >= 0 and fast.raw.max() <= 1
+    assert not spurious_extrema(T, fast.raw, b).any()
 
 
 def test_repair_removes_bumps_and_keeps_row_sums():
@@ -135,10 +159,11 @@ def test_shared_cases_have_no_spurious_extrema(name):
     assert r.weights.min() >= 0 and r.weights.max() <= 1
     np.testing.assert_allclose(r.weights.sum(axis=1), 1.0, atol=1e-12)
     np.testing.assert_array_equal(r.raw[cond.b], cond.bc)
-    # Our active-set columns are certified by their KKT residual; a column that cycled twice is Clarabel's
-    # (converged, or success would be False), whose polish may not give a residual: it must be feasible.
+    # Our active-set columns are certified by their duality gap (or a KKT point); a column that cycled
+    # twice is Clarabel's (converged, or success would be False), whose polish may not give a residual: it
+    # must be feasible.
     ours = ~r.solver.fallbacks
-    assert np.all(r.solver.kkt_residual[ours] <= 1e-9)
+    assert np.all((r.solver.duality_gap[ours] <= ConstrainedQPOptions().gap_tol) | (r.solver.kkt_residual[ours] <= 1e-9))
     assert r.solver.max_violation <= 1e-9
     assert r.info["repair"]["left"] == 0 and r.info["repair"]["largest_move"] <= 1e-2
     # The unconstrained biharmonic weights on the same problem have spurious extrema (the benchmark

@@ -65,6 +65,34 @@ def test_random_problems_match_clarabel(seed):
     assert c.violation(ours.x[:, 0]) <= 1e-9
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2, 5])  # seeds whose problems PDAS solves without cycling
+def test_gap_stop_is_feasible_and_certified(seed):
+    """The certified-gap stop: a feasible point (order exact) whose energy is within the gap of Clarabel's."""
+    k = 12
+    H, f, c, rng = grid_order_problem(k, seed)
+    offset = 50.0
+    fast = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1, gap_tol=1e-2)).solve(f[:, None], c,
+                                                                                                offset=offset)
+    exact = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1, gap_tol=0.0)).solve(f[:, None], c,
+                                                                                                offset=offset)
+    ref = reference(H, f, c)
+    assert fast.success and exact.success
+    assert fast.total_iterations < exact.total_iterations    # a loose tolerance stops early
+    x = fast.x[:, 0].reshape(k, k)
+    assert np.all(np.diff(x, axis=1) >= 0.0) and x.min() >= 0 and x.max() <= 1
+    energy = fast.objective[0] + offset
+    # The certificate bounds the true distance to the optimum (Clarabel's, to its own tolerance).
+    assert fast.duality_gap[0] <= 1e-2
+    assert fast.objective[0] - ref.objective[0] <= fast.duality_gap[0] * abs(energy) + 1e-7 * abs(energy)
+    assert fast.objective[0] >= exact.objective[0] - 1e-10 * abs(energy)
+    assert exact.kkt_residual[0] <= 1e-9
+
+
+def test_gap_tol_must_not_be_negative():
+    with pytest.raises(InputError, match="gap_tol"):
+        ConstrainedQPOptions(gap_tol=-1.0)
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_order_constraints_on_a_grid_converge_without_fallback(seed):
     """The problem class of monotonic weights: chains of order constraints on a mesh-like matrix."""

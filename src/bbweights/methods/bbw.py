@@ -177,14 +177,9 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
                             dim=3 if T is None else np.shape(T)[1] - 1, progress=progress, options=opts)
     elif extra and constraints.has_rows:
         opts = check_options(options, ConstrainedQPOptions, "the per-handle solve with user rows")
-        cons = column_constraints(P, constraints)
-        LO = np.stack([c.lo for c in cons], 1)
-        HI = np.stack([c.hi for c in cons], 1)
-        box = None if opts is None else BoxQPOptions(workers=opts.workers, linear_solver=opts.linear_solver)
-        res = BoxQP(P.H, box, laplacian=P.laplacian).solve(P.F, lo=LO, hi=HI, x0=X0, offset=P.fixed_energy,
-                                                          progress=progress)
         # The box solution's active sets are most of the final ones: a warm start for the rows.
-        res = solve_columns(P, cons, constraints, options=opts, x0=res.x if res.success else None, progress=progress)
+        res = solve_columns(P, column_constraints(P, constraints), constraints, options=opts, x0=X0,
+                            progress=progress, box_start=True)
     elif extra:
         opts = check_options(options, BoxQPOptions, "the per-handle solve with user bounds")
         cons = column_constraints(P, constraints)
@@ -249,7 +244,8 @@ def _run(inp: MethodInput) -> WeightsResult:
     return bounded_biharmonic_weights(inp.vertices, inp.elements, c.b, c.bc, order=order,
                                       partition_of_unity=inp.partition_of_unity,
                                       normalize=normalize_option(inp.options), solver=inp.solver,
-                                      problem=inp.problem(order), constraints=inp.constraints, progress=inp.progress)
+                                      problem=inp.problem(order), constraints=inp.constraints,
+                                      progress=inp.progress)
 
 
 register(Method("bbw", _run, "bounded biharmonic weights: smooth, in [0, 1], local (Jacobson et al. 2011)",

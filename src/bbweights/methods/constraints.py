@@ -465,11 +465,19 @@ def column_constraints(P, user: "WeightConstraints | None", lo=None, hi=None, or
             for j in range(m)]
 
 
-def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None, x0=None, progress=None):
+def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None, x0=None, progress=None,
+                  box_start: bool = False):
     """Solve every column with our constrained active-set solver; name the culprit if infeasible.
 
     ``x0 (len(P.free), m)`` warm-starts the active sets (e.g. the solution
-    without the rows).
+    without the rows). With ``box_start``, the columns are first solved with
+    their bounds alone (:class:`~bbweights.solvers.box_qp.BoxQP`, from
+    ``x0`` where given, in the same processes and with the same linear
+    solver), and that solution starts the constrained solve: its active
+    bounds are most of the final ones, and the box solver's steps are
+    cheaper (on the hand's monotonic weights: 121 constrained steps after
+    219 box steps, against 253 constrained steps from the unconstrained
+    start).
 
     Raises
     ------
@@ -482,6 +490,15 @@ def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None,
 
     if options is None and P.order >= 3:
         options = ConstrainedQPOptions(tol=1e-13)  # see ConstrainedQPOptions.tol
+    if box_start:
+        from ..solvers.box_qp import BoxQP, BoxQPOptions
+
+        box = None if options is None else BoxQPOptions(workers=options.workers, linear_solver=options.linear_solver)
+        say = None if progress is None else (lambda done, total, message: progress(0, total, f"bounds alone: {message}"))
+        start = BoxQP(P.H, box, laplacian=P.laplacian).solve(P.F, lo=np.stack([c.lo for c in cons], 1),
+                                                             hi=np.stack([c.hi for c in cons], 1), x0=x0,
+                                                             offset=P.fixed_energy, progress=say)
+        x0 = start.x if start.success else x0
     res = ConstrainedQP(P.H, options).solve(P.F, cons, x0=x0, progress=progress, offset=P.fixed_energy)
     if res.status is QPStatus.INFEASIBLE:
         families = user.families() if user is not None else ()
@@ -522,9 +539,20 @@ def normalize_option(options: dict) -> bool:
     InputError
         A value that is not a bool.
     """
-    value = options.get("normalize", True)
+    return bool_option(options, "normalize", True)
+
+
+def bool_option(options: dict, name: str, default: bool) -> bool:
+    """The method option ``name`` of ``options``, a bool (``default`` where it is not given).
+
+    Raises
+    ------
+    InputError
+        A value that is not a bool.
+    """
+    value = options.get(name, default)
     if not isinstance(value, (bool, np.bool_)):
-        raise InputError(f"option normalize must be True or False, got {value!r}")
+        raise InputError(f"option {name} must be True or False, got {value!r}")
     return bool(value)
 
 

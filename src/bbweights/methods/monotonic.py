@@ -87,7 +87,8 @@ def harmonic_representative(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.
     return U
 
 
-def monotonicity_pairs(V: np.ndarray, T: np.ndarray, u: np.ndarray, b: np.ndarray) -> np.ndarray:
+def monotonicity_pairs(V: np.ndarray, T: np.ndarray, u: np.ndarray, b: np.ndarray,
+                       edges: np.ndarray | None = None) -> np.ndarray:
     """(p, 2) vertex pairs ``(a, c)`` meaning ``w_a >= w_c``: each vertex's steepest way up and down in ``u``.
 
     Parameters
@@ -98,13 +99,15 @@ def monotonicity_pairs(V: np.ndarray, T: np.ndarray, u: np.ndarray, b: np.ndarra
         The representative of one handle.
     b : (k,) int
         Handle vertices (no constraint starts at them).
+    edges : (e, 2) int or None
+        ``mesh_edges(T)``, where the caller has them (one per mesh, not per handle).
 
     Returns
     -------
     (p, 2) int
         Unique pairs; a vertex whose neighbours all tie with it gets none.
     """
-    E = mesh_edges(T)
+    E = mesh_edges(T) if edges is None else edges
     src = np.concatenate([E[:, 0], E[:, 1]])
     dst = np.concatenate([E[:, 1], E[:, 0]])
     keep = np.ones(len(V), bool)
@@ -320,7 +323,8 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     if normalize:
         check_fixed_rows_sum_to_one(constraints)
     U = harmonic_representative(V, T, P.b, P.bc)
-    pieces = [_column_pieces(P, monotonicity_pairs(V, T, U[:, j], P.b), j) for j in range(P.m)]
+    E = mesh_edges(T)
+    pieces = [_column_pieces(P, monotonicity_pairs(V, T, U[:, j], P.b, edges=E), j) for j in range(P.m)]
     counts = [len(p[2]) for p in pieces]
     cons = column_constraints(P, constraints, lo=np.stack([p[0] for p in pieces], 1),
                               hi=np.stack([p[1] for p in pieces], 1), order=[p[2] for p in pieces])
@@ -330,7 +334,8 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
                             options=check_options(options, ReferenceOptions,
                                                   "the coupled solve with user constraints (by a generic backend)"))
     elif solver == "pdas":
-        res = solve_columns(P, cons, constraints, progress=progress,
+        # Started from the bounded biharmonic solution with the same bounds (box_start).
+        res = solve_columns(P, cons, constraints, progress=progress, box_start=True,
                             options=check_options(options, ConstrainedQPOptions, "the per-handle solve"))
     else:
         res = _reference(P, cons, solver, progress,

@@ -24,14 +24,28 @@ order and bound multipliers then solve ``C_S' lambda = r`` on the graph of
 active constraints; we take its minimum-norm solution ``lambda = C_S nu`` with
 ``(C_S' C_S) nu = r``, a graph-Laplacian system.
 
-Stopping test: the active sets repeat. At that point ``x`` satisfies every
-active constraint exactly (glued entries are equal in floating point), every
-inactive one to ``tol``, and all multipliers are non-negative to ``tol`` in
-gradient units, so ``x`` is a KKT point: optimal for the convex problem.
+Stopping tests, in this order at every step:
+
+1. **Certified gap.** The step's iterate, made feasible (:meth:`ConstrainedQP._feasible_point`:
+   clipped, then raised or lowered along the order constraints), has its
+   distance to the optimum bounded by ``p(feasible) - L(x) + 1/2 r'H^-1 r``
+   with the step's multipliers (signs clipped; weak duality). The column
+   stops with that point, which satisfies every constraint to ``tol`` and
+   the order constraints exactly, once the bound is at most ``gap_tol`` of
+   its energy (the rule of :class:`~.active_set.ActiveSetStop`).
+2. **Fixed point.** The active sets repeat: ``x`` then satisfies the active
+   constraints exactly (glued entries are equal in floating point), the
+   inactive ones to ``tol``, and its multipliers are non-negative to ``tol``
+   in gradient units: a KKT point. ``gap_tol = 0`` stops only here.
+
 A repeated earlier active set (cycling) switches to the careful rule: every
 violated constraint is still added, but only the one with the most negative
 multiplier is released per step. A second repeat, or the iteration cap,
 hands the column to the Clarabel reference backend.
+
+Each step's system ``Z'HZ`` is assembled from the rows of the free groups
+alone (:class:`~.principal_blocks.PrincipalBlocks`), as its upper triangle,
+all that CHOLMOD reads, and factored supernodally.
 """
 from __future__ import annotations
 
@@ -43,11 +57,19 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InfeasibleError, InputError, SolverError
+from .active_set import ActiveSetStop
 from .factorization import factorize
 from .parallel import column_workers, map_columns
+from .principal_blocks import PrincipalBlocks
 from .result import QPResult, QPStatus, quadratic_objective, total_gap
 
 from ..progress import Progress
+
+
+# Rounds of the order closure that makes a step's iterate feasible (ConstrainedQP._feasible_point): each
+# round moves the values one constraint further along the chains; near the optimum a step's violations
+# are local and settle in a few to a few tens of rounds.
+CLOSURE_ROUNDS = 64
 
 
 @dataclass(frozen=True)
@@ -155,6 +177,14 @@ class ConstrainedQPOptions:
     workers : int or None
         Processes solving columns side by side; None uses every core when the
         problem is large enough to gain from it, 1 solves in this process.
+    gap_tol : float
+        A column stops at a feasible point whose certified duality gap is at
+        most this times its energy ``|objective + offset|`` (stopping test 1
+        of the module); the default is :class:`~.box_qp.BoxQPOptions`'.
+        0 stops only at a KKT point (test 2).
+    gap_bound : bool
+        Spare the gap's solve with ``H`` where a lower bound of the gap
+        already exceeds ``gap_tol``; the steps are the same either way.
     """
 
     max_iter: int = 300
@@ -162,10 +192,14 @@ class ConstrainedQPOptions:
     fallback: str | None = "clarabel"
     linear_solver: str = "cholmod"
     workers: int | None = None
+    gap_tol: float = 5e-7
+    gap_bound: bool = True
 
     def __post_init__(self):
         if int(self.max_iter) < 1:
             raise InputError(f"ConstrainedQPOptions.max_iter must be at least 1, got {self.max_iter!r}")
+        if not self.gap_tol >= 0:
+            raise InputError(f"ConstrainedQPOptions.gap_tol must be at least 0, got {self.gap_tol!r}")
 
 
 @dataclass(frozen=True)
@@ -209,6 +243,7 @@ class ConstrainedQP:
                              "ConstrainedQPOptions")
         self._absH = abs(self.H)
         self._H_factor = None  # H's factorization, for the duality gap (made once)
+        self._blocks = PrincipalBlocks(self.H, None)  # the steps' systems are taken from it
 
     def _full_factor(self):
         """H's factorization (made once), or False where H does not factor (no gap is certified then)."""
@@ -236,10 +271,11 @@ class ConstrainedQP:
     def _aggregate(self, E, val, S):
         """Glue the unknowns along the active edges ``S``.
 
-        Returns ``(Z, xf, label, is_fixed, conflict)``: ``Z (n, g)`` maps free
-        group values to unknowns, ``xf (n,)`` holds the values of unknowns glued
-        to a fixed node, ``label``/``is_fixed`` the components; ``conflict`` is
-        None, or the active edges of components that glue different fixed values.
+        Returns ``(group, xf, label, is_fixed, conflict)``: ``group (n,)`` the
+        free group of each unknown (-1 where it is glued to a fixed node),
+        ``xf (n,)`` the values of those glued to a fixed node,
+        ``label``/``is_fixed`` the components; ``conflict`` is None, or the
+        active edges of components that glue different fixed values.
         """
         n = self.n
         N = len(val)
@@ -262,10 +298,9 @@ class ConstrainedQP:
         lab = label[:n]
         fixed_var = is_fixed[lab]
         xf = np.where(fixed_var, lo_v[lab], 0.0)
-        _, group = np.unique(lab[~fixed_var], return_inverse=True)
-        rows = np.flatnonzero(~fixed_var)
-        Z = sp.csr_matrix((np.ones(len(rows)), (rows, group)), shape=(n, int(group.max(initial=-1)) + 1))
-        return Z, xf, label, is_fixed, None
+        group = np.full(n, -1, dtype=np.int64)
+        group[~fixed_var] = np.unique(lab[~fixed_var], return_inverse=True)[1]
+        return group, xf, label, is_fixed, None
 
     def _step(self, f, c: LinearConstraints, E, val, S, R_eq, R_in_act):
         """Solve the subproblem of active sets ``S`` (edges) and ``R_in_act`` (rows).
@@ -274,30 +309,38 @@ class ConstrainedQP:
         over edges to drop (not None only when the active edges glue fixed
         values that differ).
         """
-        Z, xf, label, is_fixed, conflict = self._aggregate(E, val, S)
+        group, xf, label, is_fixed, conflict = self._aggregate(E, val, S)
         if conflict is not None:
             return None, None, None, conflict
-        g = Z.shape[1]
-        Hr = (Z.T @ self.H @ Z).tocsc()
-        fr = Z.T @ (self.H @ xf + f)
+        # The rows of the unknowns in free groups, and their upper triangle where no group is merged (Z is
+        # the identity then; CHOLMOD reads the upper triangle only).
+        g = int(group.max(initial=-1)) + 1
+        singletons = g == np.count_nonzero(group >= 0)
+        idx, H_FF = self._blocks.take(group >= 0, upper=singletons)
+        col = group[idx]
+        Z = sp.csr_matrix((np.ones(len(idx)), (np.arange(len(idx)), col)), shape=(len(idx), g))
+        Hr = H_FF if singletons else sp.triu(Z.T @ H_FF @ Z, format="csr")
+        nz = np.flatnonzero(xf)
+        grad_fixed = f[idx] if nz.size == 0 else f[idx] + (self.H[nz].T @ xf[nz])[idx]
+        fr = Z.T @ grad_fixed
         A_act = sp.vstack([c.A_eq[R_eq], c.A_in[R_in_act]], format="csr")
         b_act = np.concatenate([c.b_eq[R_eq], c.b_in[R_in_act]])
         y = np.zeros(g)
         mu = np.zeros(A_act.shape[0])
-        fac = None
         if g:
-            fac = factorize(Hr, backend=self.options.linear_solver)
+            # Ordered afresh: the merged groups' rows are denser, and in the full matrix's order such
+            # blocks filled 2.5 to 3 times as much (the bunny's monotonic weights: 78 against 31 ms a step).
+            fac = factorize(Hr, backend=self.options.linear_solver, mode="supernodal", upper=True)
             y = fac.solve(-fr)
             if A_act.shape[0]:
-                Ar = (A_act @ Z).toarray()
+                Ar = (A_act[:, idx] @ Z).toarray()
                 br = b_act - A_act @ xf
                 Y = fac.solve(Ar.T)
                 Schur = Ar @ Y
                 mu = np.linalg.lstsq(Schur, Ar @ y - br, rcond=None)[0]
                 y = y - Y @ mu
-        elif A_act.shape[0]:
-            mu = np.zeros(A_act.shape[0])
-        x = Z @ y + xf
+        x = xf.copy()
+        x[idx] = y[col]
         r = self.H @ x + f + (A_act.T @ mu if A_act.shape[0] else 0.0)
         lam = self._edge_multipliers(r, E, S, label, is_fixed)
         mu_in = np.zeros(c.A_in.shape[0])
@@ -333,11 +376,14 @@ class ConstrainedQP:
         lam[idx] = C @ nu
         return lam
 
+    def _gradient_scale(self, f, x) -> float:
+        """The gradient's scale at ``x``, the unit of the multipliers' sign tests: ``max(|f|, |H| |x|)``."""
+        return max(float(np.abs(f).max(initial=0.0)), 1e-300, float((self._absH @ np.abs(x)).max(initial=0.0)))
+
     # ---------------------------------------------------------- one column
     def _column(self, f: np.ndarray, c: LinearConstraints, x0: np.ndarray | None, offset: float = 0.0) -> _Column:
         n, opt = self.n, self.options
         E, val = self._edges(c)
-        fscale = max(float(np.abs(f).max(initial=0.0)), 1e-300)
         xscale = max(1.0, float(np.abs(val).max(initial=0.0)))
         tol_c = opt.tol * xscale
         R_eq = np.ones(c.A_eq.shape[0], bool)
@@ -357,6 +403,10 @@ class ConstrainedQP:
         nfac = 0
         x = lam = mu_in = None
         converged = False
+        factor = self._full_factor()
+        # Stopping test 1 (the module's); the sets' own tests are test 2 and the careful rule below.
+        stop = ActiveSetStop(opt.max_iter, opt.gap_tol, opt.gap_bound) if opt.gap_tol > 0 and factor else None
+        at_gap = None  # the feasible point where the gap met its tolerance
         careful = False
         why = QPStatus.MAX_ITERATIONS
         it = 0
@@ -373,7 +423,14 @@ class ConstrainedQP:
                 break
             x, lam, mu_in = x_new, lam_new, mu_new
             nfac += 2
-            gscale = max(fscale, float((self._absH @ np.abs(x)).max(initial=0.0)))
+            if stop is not None:
+                point = self._feasible_point(x, c, tol_c)
+                if point is not None:
+                    partial, r, energy = self._gap_terms(f, c, x, point, E, val, S, lam, mu_in)
+                    if stop.gap_met(it, partial, r, max(abs(energy + offset), np.finfo(float).tiny), factor.solve):
+                        at_gap = point
+                        break
+            gscale = self._gradient_scale(f, x)
             cx = cval(x)
             drop = S & (lam < -opt.tol * gscale)
             if careful and drop.sum() > 1:
@@ -405,6 +462,9 @@ class ConstrainedQP:
             seen.add(key)
             S_prev = S
             S, R_in = S_new, R_new
+        if at_gap is not None:
+            return _Column(at_gap, it, nfac, True, self._kkt(f, c, at_gap, E, val, S, lam, mu_in), False,
+                           gap=stop.gap)
         if converged:
             return _Column(x, it, nfac, True, self._kkt(f, c, x, E, val, S, lam, mu_in), False,
                            gap=self._gap(f, c, x, E, val, S, lam, mu_in, offset))
@@ -462,20 +522,29 @@ class ConstrainedQP:
     def _gap(self, f, c, x, E, val, S, lam, mu_in, offset: float) -> float:
         """Certified relative duality gap of ``clip(x)``, from the step's multipliers (their signs clipped).
 
-        Each active edge ``(u, d)`` is the constraint ``x_d - x_u <= 0`` with
-        multiplier ``lam_e >= 0``, the rows ``A_in x <= b_in`` have ``mu_in >= 0``
-        and the equalities their least-squares ``mu_eq``. With ``r`` the
-        Lagrangian's gradient at ``x``, its minimum is ``L(x) - 1/2 r' H^-1 r``,
-        a lower bound of the optimum (weak duality), so
-
-            gap = p(clip(x)) - p(x) - (constraint terms of L at x) + 1/2 r' H^-1 r
-
-        bounds ``p(clip(x)) - p*`` from above; relative to ``|p(clip(x)) + offset|``.
+        See :meth:`_gap_terms`; relative to ``|p(clip(x)) + offset|``.
         """
-        n = self.n
         factor = self._full_factor()
         if factor is False:
             return np.inf
+        partial, r, energy = self._gap_terms(f, c, x, np.clip(x, c.lo, c.hi), E, val, S, lam, mu_in)
+        return max(partial + 0.5 * float(r @ factor.solve(r)), 0.0) / max(abs(energy + offset), np.finfo(float).tiny)
+
+    def _gap_terms(self, f, c, x, point, E, val, S, lam, mu_in):
+        """``(partial, r, p(point))``: the gap of the feasible ``point`` is ``partial + 1/2 r' H^-1 r``.
+
+        Each active edge ``(u, d)`` is the constraint ``x_d - x_u <= 0`` with
+        multiplier ``lam_e >= 0`` (signs clipped), the rows ``A_in x <= b_in``
+        have ``mu_in >= 0`` and the equalities their least-squares ``mu_eq``.
+        With ``r`` the Lagrangian's gradient at the step's ``x``, its minimum
+        is ``L(x) - 1/2 r' H^-1 r``, a lower bound of the optimum (weak
+        duality), so for any feasible ``point``
+
+            gap = p(point) - p(x) - (constraint terms of L at x) + 1/2 r' H^-1 r
+
+        bounds ``p(point) - p*`` from above (``partial`` is all but the last term).
+        """
+        n = self.n
         lam = np.where(S, np.maximum(lam, 0.0), 0.0)
         mu_in = np.maximum(mu_in, 0.0)
         r, mu_eq = self._lagrangian_gradient(f, c, x, E, S, lam, mu_in)
@@ -485,11 +554,40 @@ class ConstrainedQP:
             terms += float(mu_in @ (c.A_in @ x - c.b_in))
         if c.A_eq.shape[0]:
             terms += float(mu_eq @ (c.A_eq @ x - c.b_eq))
-        xc = np.clip(x, c.lo, c.hi)
-        primal_c = float(0.5 * xc @ (self.H @ xc) + f @ xc)
+        energy = float(0.5 * point @ (self.H @ point) + f @ point)
         primal = float(0.5 * x @ (self.H @ x) + f @ x)
-        gap = primal_c - primal - terms + 0.5 * float(r @ factor.solve(r))
-        return max(gap, 0.0) / max(abs(primal_c + offset), np.finfo(float).tiny)
+        return energy - primal - terms, r, energy
+
+    @staticmethod
+    def _feasible_point(x, c: LinearConstraints, tol: float) -> np.ndarray | None:
+        """A point near ``x`` that satisfies ``c`` to ``tol`` (order constraints exactly), or None.
+
+        ``x`` clipped to the bounds, then raised along the order constraints
+        to the least point above it that satisfies them (the max-closure:
+        ``x[u] = max(x[u], x[v])`` until every ``x[u] >= x[v]`` holds), or,
+        where that leaves an upper bound, lowered to the greatest point below
+        it. None where neither settles within ``CLOSURE_ROUNDS`` rounds or
+        leaves a constraint broken by more than ``tol``.
+        """
+        y0 = np.clip(x, c.lo, c.hi)
+        if not len(c.order):
+            return y0 if c.violation(y0) <= tol else None
+        u, v = c.order[:, 0], c.order[:, 1]
+        for raising in (True, False):
+            y = y0.copy()
+            for _ in range(CLOSURE_ROUNDS):
+                bad = np.flatnonzero(y[u] < y[v])
+                if not bad.size:
+                    break
+                if raising:
+                    np.maximum.at(y, u[bad], y[v[bad]])
+                else:
+                    np.minimum.at(y, v[bad], y[u[bad]])
+            else:
+                continue
+            if c.violation(y) <= tol:
+                return y
+        return None
 
     # ------------------------------------------------------------- public
     def solve(self, F: np.ndarray, constraints, x0: np.ndarray | None = None,
@@ -567,7 +665,7 @@ class ConstrainedQP:
             status = QPStatus.INFEASIBLE
             message = f"columns {np.flatnonzero(infeasible).tolist()}: the constraints cannot all hold"
         elif ok.all():
-            status, message = QPStatus.SOLVED, "all columns reached a KKT point"
+            status, message = QPStatus.SOLVED, "all columns met the optimality test (gap or KKT point)"
         else:
             status = QPStatus.worst(statuses)
             message = "; ".join(f"columns {[j for j in range(m) if statuses[j] is s]} did not converge ({s.value})"
