@@ -188,3 +188,42 @@ def test_options_and_warm_starts_for_the_solves_with_user_constraints(character)
         bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, constraints=bounds, normalize=False,
                                    options=ConstrainedQPOptions())
 
+
+def test_coarse_start_gives_the_same_weights_in_fewer_steps(monkeypatch):
+    """The coarse start (a coarser triangulation's weights, interpolated) against the unconstrained start."""
+    import bbweights.methods.bbw as bbw_module
+
+    ex = character_2d(n_boundary=120)
+    V, F = triangulate_outline(ex.outline, rig=ex.rig, max_area=2e-4)
+    bcs = boundary_conditions(V, ex.rig)
+    P = WeightProblem.build(V, F, bcs.b, bcs.bc)
+    monkeypatch.setattr(bbw_module, "COARSE_START_MIN_VERTICES", 5_000)  # this mesh has about 7,700
+    assert P.n >= 5_000
+    cold = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, problem=P, coarse_start=False)
+    messages = []
+    warm = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, problem=P,
+                                      progress=lambda done, total, message: messages.append(message))
+    assert any(m.startswith("coarse start on") for m in messages)
+    assert warm.solver.success and np.all(warm.solver.duality_gap <= BoxQPOptions().gap_tol)
+    # Both certified within gap_tol of the optimum: the energies agree to that.
+    np.testing.assert_allclose(warm.energy, cold.energy, rtol=2 * BoxQPOptions().gap_tol)
+    assert warm.solver.total_iterations < cold.solver.total_iterations / 2
+    assert np.abs(warm.weights - cold.weights).max() < 1e-3
+    # And against libigl's solver on the same problem where it is installed (the test extra).
+    igl = pytest.importorskip("igl")
+    ref = igl.bbw(V, F.astype(np.int64), bcs.b.astype(np.int64), bcs.bc.astype(float))
+    assert np.all(warm.energy <= P.energy(np.clip(ref, 0, 1)) * (1 + 1e-6))
+
+
+def test_the_coarse_start_option(character):
+    from bbweights.io import MeshData
+    from bbweights.pipeline import compute_weights
+
+    V, F, _ = character
+    mesh = MeshData(vertices=V, triangles=F)
+    ex = character_2d(n_boundary=120)
+    a = compute_weights(mesh, ex.rig, options={"coarse_start": False})
+    b = compute_weights(mesh, ex.rig)
+    np.testing.assert_allclose(a.weights, b.weights, atol=1e-9)  # below the threshold: the same solve
+    with pytest.raises(InputError, match="coarse_start must be True or False"):
+        compute_weights(mesh, ex.rig, options={"coarse_start": "yes"})

@@ -38,32 +38,7 @@ def triangle_barycentric(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndar
 
 def locate_in_tetrahedra(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float = 1e-10
                          ) -> tuple[np.ndarray, np.ndarray]:
-    """The tetrahedron containing each point, and the point's barycentric coordinates in it.
-
-    Candidates are the tetrahedra around the point's nearest vertex (then
-    around its 4 and 16 nearest), and last every tetrahedron; a point is in
-    a tetrahedron when no barycentric coordinate is below ``-tol``, and among
-    several (a point on a shared face) the one whose smallest coordinate is
-    largest wins, the lowest index on ties. The result depends on the
-    points' positions only, so coincident points get the same answer.
-
-    Parameters
-    ----------
-    V : (n, 3) float
-        Vertices.
-    T : (t, 4) int
-        Non-degenerate tetrahedra.
-    X : (k, 3) float
-        Query points.
-    tol : float
-        Slack on the barycentric coordinates (points on shared faces).
-
-    Returns
-    -------
-    tet : (k,) int
-        The containing tetrahedron, -1 where none was found.
-    bary : (k, 4) float
-        Barycentric coordinates in it (zero where none was found).
+    """The tetrahedron containing each point, and its barycentric coordinates: :func:`locate_in_simplices` in 3-D.
 
     Examples
     --------
@@ -71,6 +46,45 @@ def locate_in_tetrahedra(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float
     >>> tet, bary = locate_in_tetrahedra(V, np.array([[0, 1, 2, 3]]), np.array([[0.1, 0.2, 0.3], [2, 2, 2]]))
     >>> tet.tolist(), np.round(bary[0], 12).tolist()
     ([0, -1], [0.4, 0.1, 0.2, 0.3])
+    """
+    return locate_in_simplices(V, T, X, tol)
+
+
+def locate_in_simplices(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float = 1e-10
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The simplex (triangle in 2-D, tetrahedron in 3-D) containing each point, and the point's barycentrics in it.
+
+    Candidates are the simplices around the point's nearest vertex (then
+    around its 4 and 16 nearest), and last every simplex; a point is in
+    a simplex when no barycentric coordinate is below ``-tol``, and among
+    several (a point on a shared face) the one whose smallest coordinate is
+    largest wins, the lowest index on ties. The result depends on the
+    points' positions only, so coincident points get the same answer.
+
+    Parameters
+    ----------
+    V : (n, d) float
+        Vertices (d = 2 or 3).
+    T : (t, d + 1) int
+        Non-degenerate simplices.
+    X : (k, d) float
+        Query points.
+    tol : float
+        Slack on the barycentric coordinates (points on shared faces).
+
+    Returns
+    -------
+    simplex : (k,) int
+        The containing simplex, -1 where none was found.
+    bary : (k, d + 1) float
+        Barycentric coordinates in it (zero where none was found).
+
+    Examples
+    --------
+    >>> V = np.array([[0., 0], [1, 0], [0, 1], [1, 1]])
+    >>> tri, bary = locate_in_simplices(V, np.array([[0, 1, 2], [1, 3, 2]]), np.array([[0.75, 0.5], [2, 2]]))
+    >>> tri.tolist(), np.round(bary[0], 12).tolist()
+    ([1, -1], [0.5, 0.25, 0.25])
     """
     from scipy.spatial import cKDTree
 
@@ -82,12 +96,13 @@ def locate_in_tetrahedra(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float
     Minv = np.linalg.inv(np.transpose(P[:, 1:] - P[:, :1], (0, 2, 1)))  # rows: gradients of lambda_1..3
     flat = T.ravel()
     order = np.argsort(flat, kind="stable")
-    tet_of = order // 4
+    corners = T.shape[1]
+    tet_of = order // corners
     counts = np.bincount(flat, minlength=len(V))
     starts = np.cumsum(counts) - counts
     tree = cKDTree(V)
     tet = np.full(len(X), -1, dtype=np.int64)
-    bary = np.zeros((len(X), 4))
+    bary = np.zeros((len(X), corners))
 
     def settle(queries: np.ndarray, cand: np.ndarray, owner: np.ndarray) -> np.ndarray:
         """Assign each query its best candidate; returns the queries left without one."""

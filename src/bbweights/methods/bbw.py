@@ -12,12 +12,22 @@ from ..solvers.reference import ReferenceOptions, solve_qp
 from ..solvers.result import moved_point, quadratic_objective, stack_columns
 from ..solvers.simplex_qp import SimplexQPOptions, solve_simplex_qp
 from .constraints import (WeightConstraints, check_fixed_rows_sum_to_one, check_options, column_constraints,
-                          normalize_option, solve_columns, solve_coupled, verify_weights)
+                          bool_option, normalize_option, solve_columns, solve_coupled, verify_weights)
 from .problem import WeightProblem, renamed_order
 from .registry import Method, MethodInput, register
 from .result import WeightsResult, normalized_rows
 
 SOLVERS = ("pdas", "clarabel", "osqp")
+
+#: Triangle meshes from this many vertices on start from a coarser mesh's weights (``coarse_start``).
+COARSE_START_MIN_VERTICES = 20_000
+#: The coarse mesh's triangles are at most this many times the mesh's mean triangle area (a quarter of the
+#: edge length): on the scaling benchmark's 75,000-vertex character, 165 active-set steps from the coarse
+#: start against 770 from the unconstrained one (a coarse mesh of 4 times the area: 145, but a coarse solve
+#: seven times as long).
+COARSE_START_FACTOR = 16.0
+#: Interpolated start values below this start at zero (on the bound).
+COARSE_START_ZERO = 1e-6
 
 
 def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, *, order: int = 2,
@@ -26,7 +36,7 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
                                options: BoxQPOptions | SimplexQPOptions | ConstrainedQPOptions | ReferenceOptions
                                | None = None, problem: WeightProblem | None = None,
                                constraints: WeightConstraints | None = None, support: np.ndarray | None = None,
-                               progress: Progress | None = None) -> WeightsResult:
+                               coarse_start: bool = True, progress: Progress | None = None) -> WeightsResult:
     """Bounded k-harmonic weights: ``min 1/2 w_j' Q w_j`` with handle values and ``0 <= w <= 1``.
 
     Without ``partition_of_unity`` each handle is solved on its own and the
@@ -102,6 +112,16 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
         others are held at zero, e.g. at most a few influences per vertex:
         see :func:`~bbweights.methods.influences.limit_influences`); rows of
         ``b`` must allow their ``bc`` values' non-zeros. None: all.
+    coarse_start : bool
+        On triangle meshes of at least :data:`COARSE_START_MIN_VERTICES`
+        vertices solved per handle by ``"pdas"`` without a ``warm_start``,
+        start from the weights of a coarser triangulation of the same shape
+        (:func:`~bbweights.domain.coarsen.coarse_triangulation`, triangles
+        :data:`COARSE_START_FACTOR` times as large, solved the same way and
+        interpolated): a weight's support grows by about two rings of
+        vertices per active-set step, and such a start is most of the way
+        there. The answer is the same (it meets the same test); False starts
+        from the unconstrained solution.
     progress : callable(done, total, message) or None
         Called as the handles are solved (the coupled solve with user
         constraints: before and after it).
@@ -195,6 +215,8 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
         res = _coupled_reference(P, solver, check_options(options, ReferenceOptions, f"solver={solver!r}"), X0)
     elif solver == "pdas":
         opts = check_options(options, BoxQPOptions, "the per-handle solve")
+        if X0 is None and coarse_start:
+            X0 = _coarse_start(V, T, P, opts, progress)
         res = BoxQP(P.H, opts, laplacian=P.laplacian).solve(P.F, lo=0.0, hi=1.0, x0=X0, offset=P.fixed_energy,
                                                            progress=progress)
     else:
@@ -225,6 +247,37 @@ def _per_column_reference(P: WeightProblem, solver: str, progress: Progress | No
                          f"{solver}: " + ("solved" if ok else "some columns failed"))
 
 
+def _coarse_start(V, T, P: WeightProblem, options: BoxQPOptions | None, progress: Progress | None):
+    """``(len(P.free), m)`` start from the raw weights of a coarser triangulation, or None where none applies.
+
+    None for tetrahedra, meshes below :data:`COARSE_START_MIN_VERTICES`, a
+    coarse mesh not at least half as small, or one that could not be made or
+    solved (the solve then starts from the unconstrained solution).
+    """
+    from ..domain.coarsen import coarse_triangulation
+    from ..errors import BBWError
+
+    if T is None or np.shape(T)[1] != 3 or P.n < COARSE_START_MIN_VERTICES:
+        return None
+    V2 = np.asarray(V, dtype=float)[:, :2]
+    try:
+        coarse = coarse_triangulation(V2, T, P.b, COARSE_START_FACTOR)
+    except BBWError:
+        return None
+    if 2 * len(coarse.vertices) > P.n:
+        return None
+    say = None if progress is None else (lambda done, total, message: progress(
+        0, total, f"coarse start on {len(coarse.vertices):,} vertices: {message}"))
+    try:
+        r = bounded_biharmonic_weights(coarse.vertices, coarse.triangles, coarse.kept, P.bc, order=P.order,
+                                       normalize=False, options=options, progress=say)
+    except BBWError:
+        return None
+    W0 = coarse.interpolation(V2) @ r.raw
+    W0[W0 < COARSE_START_ZERO] = 0.0  # the interpolation's tails start on the bound
+    return W0[P.free]
+
+
 def _coupled_reference(P: WeightProblem, solver: str, options: ReferenceOptions | None, X0: np.ndarray | None):
     """The coupled partition-of-unity problem as one generic QP over all columns."""
     import scipy.sparse as sp
@@ -245,9 +298,10 @@ def _run(inp: MethodInput) -> WeightsResult:
                                       partition_of_unity=inp.partition_of_unity,
                                       normalize=normalize_option(inp.options), solver=inp.solver,
                                       problem=inp.problem(order), constraints=inp.constraints,
+                                      coarse_start=bool_option(inp.options, "coarse_start", True),
                                       progress=inp.progress)
 
 
 register(Method("bbw", _run, "bounded biharmonic weights: smooth, in [0, 1], local (Jacobson et al. 2011)",
                 orders=(2, 3), default_order=2, partition_of_unity=True, bounded=True, qp=True, normalizes=True,
-                constraints=("fixed", "bounds", "equalities", "inequalities"), options=("normalize",)))
+                constraints=("fixed", "bounds", "equalities", "inequalities"), options=("normalize", "coarse_start")))
