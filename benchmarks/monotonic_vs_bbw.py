@@ -3,7 +3,8 @@
 For each case of ../shared/data/cases.json, on the domain our pipeline builds, both methods solve the same
 k = 2 problem with our own solvers; the table gives the solve time (method call only), the spurious extrema
 of the raw per-handle solutions and of the normalized weights (a vertex off the handles above or below all
-its neighbours by more than 1e-9), the total energy and the solver's largest scale-free KKT residual.
+its neighbours by more than 1e-9), the total energy, the solver's largest scale-free KKT residual and its
+largest certified relative duality gap (both solvers stop on it, at 5e-7 by default).
 
     python benchmarks/monotonic_vs_bbw.py [--cases NAME ...]
 """
@@ -33,7 +34,7 @@ def main() -> None:
         sys.exit("../shared/data/cases.json is absent: nothing to measure")
     names = args.cases or list(cases)
     print(f"{'case':20s} {'verts':>6s} {'handles':>7s} {'method':10s} {'seconds':>8s} {'raw extrema':>11s} "
-          f"{'normalized':>10s} {'energy':>10s} {'KKT':>8s} {'fallbacks':>9s}")
+          f"{'normalized':>10s} {'energy':>10s} {'KKT':>8s} {'gap':>8s} {'fallbacks':>9s}")
     for name in names:
         domain, cond = case_domain(name)
         V, T = domain.vertices, domain.elements
@@ -46,9 +47,10 @@ def main() -> None:
             raw = int(spurious_extrema(T, r.raw, cond.b).sum())
             normalized = int(spurious_extrema(T, r.weights, cond.b).sum())
             kkt = f"{np.nanmax(r.solver.kkt_residual):8.1e}" if r.solver else f"{'-':>8s}"
+            gap = f"{np.nanmax(r.solver.duality_gap):8.1e}" if r.solver else f"{'-':>8s}"
             fallbacks = int(np.sum(r.solver.fallbacks)) if r.solver else 0
             print(f"{name:20s} {len(V):6d} {P.m:7d} {label:10s} {seconds:8.2f} {raw:11d} {normalized:10d} "
-                  f"{r.energy.sum():10.4g} {kkt} {fallbacks:9d}", flush=True)
+                  f"{r.energy.sum():10.4g} {kkt} {gap} {fallbacks:9d}", flush=True)
 
 
 if __name__ == "__main__":

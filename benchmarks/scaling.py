@@ -40,18 +40,20 @@ The plot's memory panel shows the larger of the two, the biggest single process.
 
 The defaults (12,000 vertices in 2-D, 8,000 in 3-D, 300 s) took 4-5 minutes on two cores.
 
-``--grid N`` runs one large case instead, stage by stage: a square grid of about N vertices (``ceil(sqrt
-N)`` a side, two triangles per cell) with 4 point handles at its quarter points, the per-handle bbw
-solve (:class:`~bbweights.solvers.box_qp.BoxQP`, as ``bbw weights`` runs it) in a fresh process. It
-prints, per stage (mesh, assembly, the solver's memory plan, the factorization of the whole matrix and
-the start, the columns' active-set steps), the seconds, the process's own peak resident set (VmHWM,
-reset at each stage) and the job's peak (the proportional set size of the process and its forked
-workers, summed, sampled every 0.2 s, so shared pages count once). ``--grid-workers`` sets the
-processes (default: the solver's choice, which memory may lower) and ``--max-steps K`` stops each column
-after K active-set steps (a grid of 2,000,000 vertices needs several hundred per column: its memory is
-that of the first steps, its time per step is measured):
+``--grid N`` runs one large case instead, stage by stage: a square grid of about N vertices (two
+triangles per cell; the side rounded up to 2^L m + 1, so that coarser grids of every other row and column
+nest in it down to at most ``NESTED_COARSEST`` vertices) with 4 point handles at its quarter points, the
+per-handle bbw solve (:class:`~bbweights.solvers.box_qp.BoxQP`, as ``bbw weights`` runs it) in a fresh
+process. With ``--grid-start nested`` (the default) the coarsest grid is solved from the unconstrained
+start and each finer one from the coarser one's weights, interpolated on its triangles (``warm_start``);
+``none`` starts the large grid from the unconstrained solution. It prints, per stage (the coarser grids,
+mesh, assembly, the solver's memory plan, the factorization of the whole matrix and the start, the
+columns' active-set steps), the seconds, the process's own peak resident set (VmHWM, reset at each stage)
+and the job's peak (the proportional set size of the process and its forked workers, summed, sampled
+every 0.2 s, so shared pages count once). ``--grid-workers`` sets the processes (default: the solver's
+choice, which memory may lower) and ``--max-steps K`` stops each column after K active-set steps:
 
-    python benchmarks/scaling.py --grid 2000000 --max-steps 3 [--grid-workers 1]
+    python benchmarks/scaling.py --grid 2000000 [--grid-start nested|none] [--max-steps K] [--grid-workers 1]
 """
 from __future__ import annotations
 
@@ -105,7 +107,8 @@ import numpy as np
 from bbweights.methods.problem import WeightProblem
 from bbweights.solvers.box_qp import BoxQP, BoxQPOptions
 
-side, workers, max_steps, out = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), sys.argv[4]
+side, workers, max_steps, out, start = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), sys.argv[4], sys.argv[5]
+NESTED_COARSEST = int(sys.argv[6])
 workers = None if workers == "auto" else int(workers)
 MB = 1024.0
 
@@ -155,18 +158,45 @@ def begin(name):
     peak["job"], peak["worker"] = 0.0, 0.0
     clock.update(t=now, name=name)
 
+def grid(side):
+    x = np.linspace(0.0, 1.0, side)
+    V = np.column_stack([np.tile(x, side), np.repeat(x, side)])
+    idx = np.arange(side * side).reshape(side, side)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    T = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    q = [side // 4, 3 * side // 4]
+    return V, T, np.array([i * side + j for i in q for j in q])
+
+levels = []
+if start == "nested":
+    # Coarser grids of the same square, each about a quarter of the next: the coarsest solved from the
+    # unconstrained start, each finer one from the coarser one's weights, interpolated on its triangles.
+    from bbweights.domain.coarsen import CoarseMesh
+    from bbweights.methods import bounded_biharmonic_weights
+    begin("coarser grids")
+    sides = [side]  # each the next one's every other row and column (side = 2 * coarser side - 1)
+    while sides[-1] % 2 and sides[-1] ** 2 > NESTED_COARSEST:
+        sides.append((sides[-1] + 1) // 2)
+    W = None
+    for s in reversed(sides[1:]):
+        Vc, Tc, hc = grid(s)
+        t = time.perf_counter()
+        r = bounded_biharmonic_weights(Vc, Tc, hc, np.eye(4), normalize=False, coarse_start=False, warm_start=W,
+                                       options=BoxQPOptions(workers=workers, max_iter=max_steps, fallback=None))
+        levels.append({"vertices": s * s, "seconds": time.perf_counter() - t, "steps": [int(k) for k in r.solver.iterations]})
+        print(f"  coarser grid {s} x {s}: {levels[-1]['steps']} steps, {levels[-1]['seconds']:.1f} s", file=sys.stderr, flush=True)
+        nxt = sides[sides.index(s) - 1]
+        W = CoarseMesh(Vc, Tc, hc).interpolation(grid(nxt)[0]) @ r.raw
+    X0 = W
+else:
+    X0 = None
 begin("mesh")
-x = np.linspace(0.0, 1.0, side)
-V = np.column_stack([np.tile(x, side), np.repeat(x, side)])
-idx = np.arange(side * side).reshape(side, side)
-a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
-T = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
-del idx, a, b, c, d
-q = [side // 4, 3 * side // 4]
-handles = np.array([i * side + j for i in q for j in q])
+V, T, handles = grid(side)
 begin("assembly")
 P = WeightProblem.build(V, T, handles, np.eye(4))
 del V, T
+if X0 is not None:
+    X0 = X0[P.free]
 begin("memory plan")
 processes = {"n": 1}
 def progress(done, total, message):
@@ -181,23 +211,32 @@ def progress(done, total, message):
     print(f"  [{time.perf_counter() - t0:8.1f} s] {done}/{total} {message}", file=sys.stderr, flush=True)
 t0 = time.perf_counter()
 options = BoxQPOptions(workers=workers, max_iter=max_steps, fallback=None)
-r = BoxQP(P.H, options, laplacian=P.laplacian).solve(P.F, offset=P.fixed_energy, progress=progress)
+r = BoxQP(P.H, options, laplacian=P.laplacian).solve(P.F, x0=X0, offset=P.fixed_energy, progress=progress)
 begin(None)
 column_seconds = stages[-1]["seconds"] if stages[-1]["stage"] == "columns" else float("nan")
 with open(out, "w") as f:
     json.dump({"vertices": side * side, "unknowns": int(P.H.shape[0]), "stages": stages, "notes": notes,
                "steps": [int(s) for s in r.iterations], "factorizations": int(r.factorizations),
-               "column_seconds": column_seconds, "processes": processes["n"], "converged": bool(r.success)}, f)
+               "column_seconds": column_seconds, "processes": processes["n"], "converged": bool(r.success),
+               "levels": levels, "gap": float(r.duality_gap.max())}, f)
 """
 
+# The --grid case's nested start: coarser grids down to at most this many vertices.
+NESTED_COARSEST = 40_000
 
-def run_grid(vertices: int, workers: int | None, max_steps: int, timeout: float) -> None:
+
+def run_grid(vertices: int, workers: int | None, max_steps: int, timeout: float, start: str) -> None:
     """The ``--grid`` case (see the module docstring): run it in a fresh process and print its stages."""
     side = math.ceil(math.sqrt(vertices))
+    if start == "nested":  # the next side of the form 2^L m + 1 whose coarsest grid has at most NESTED_COARSEST
+        levels = 0
+        while ((side - 2) // 2 ** levels + 2) ** 2 > NESTED_COARSEST:
+            levels += 1
+        side = -(-(side - 1) // 2 ** levels) * 2 ** levels + 1
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "grid.json"
         cmd = [sys.executable, "-c", GRID_SCRIPT, str(side), "auto" if workers is None else str(workers),
-               str(max_steps), str(out)]
+               str(max_steps), str(out), start, str(NESTED_COARSEST)]
         try:
             proc = subprocess.run(cmd, stderr=None, timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -208,7 +247,11 @@ def run_grid(vertices: int, workers: int | None, max_steps: int, timeout: float)
             return
         r = json.loads(out.read_text())
     print(f"\n2-D grid {side} x {side}: {r['vertices']:,} vertices ({r['unknowns']:,} unknowns), 4 point handles, "
-          f"per-handle bbw, at most {max_steps} active-set steps per column")
+          f"per-handle bbw, at most {max_steps} active-set steps per column, "
+          + ("from the unconstrained start" if start == "none" else "started from coarser grids:"))
+    for level in r["levels"]:
+        print(f"  coarser grid of {level['vertices']:,} vertices: {level['seconds']:.1f} s, active-set steps "
+              f"{level['steps']}")
     for note in r["notes"]:
         print(f"  solver: {note}")
     head = f"{'stage':<24} {'seconds':>9} {'peak MB':>9} {'job MB':>9} {'worker MB':>9}"
@@ -221,7 +264,7 @@ def run_grid(vertices: int, workers: int | None, max_steps: int, timeout: float)
     per_step = r["column_seconds"] * r["processes"] / max(total, 1)
     print(f"\nactive-set steps per column {r['steps']} ({r['factorizations']} factorizations) in "
           f"{r['processes']} process{'es' if r['processes'] > 1 else ''}: {per_step:.3g} s per step and process, "
-          f"{'converged' if r['converged'] else 'not converged (step cap)'}")
+          f"{'converged' if r['converged'] else 'not converged (step cap)'} (largest certified gap {r['gap']:.2g})")
 
 
 def target_sizes(limit: int) -> list[int]:
@@ -424,11 +467,14 @@ def main() -> None:
                     help="--grid: worker processes (default: the solver's choice)")
     ap.add_argument("--max-steps", type=int, default=300, metavar="K",
                     help="--grid: active-set steps per column at most (default 300, the solver's)")
+    ap.add_argument("--grid-start", choices=["nested", "none"], default="nested",
+                    help="--grid: start from the weights of coarser grids (each a quarter of the next), or from "
+                         "the unconstrained solution")
     args = ap.parse_args()
     if args.grid is not None:
         if args.grid < 100 or args.max_steps < 1:
             ap.error("--grid takes at least 100 vertices, --max-steps at least 1")
-        run_grid(args.grid, args.grid_workers, args.max_steps, args.timeout)
+        run_grid(args.grid, args.grid_workers, args.max_steps, args.timeout, args.grid_start)
         return
     limits = dict(DEFAULT_MAX_VERTICES)
     if args.max_vertices:
