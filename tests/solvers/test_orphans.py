@@ -2,9 +2,9 @@
 
 A child Python process runs a solve with two forked workers; its progress callback, called inside the
 solve, prints the workers' process ids and waits there. The test then kills the child and checks that
-the workers are gone within a few seconds: for both kinds of workers (the per-handle solver's pool and
-the coupled solver's pipe workers), for SIGKILL and SIGTERM, and with the kernel's parent-death signal
-turned off (the watcher thread alone).
+the workers are gone within a few seconds: for the three kinds of children (the per-handle solver's pool,
+the coupled solver's pipe workers and TetGen's child), for SIGKILL and SIGTERM, and with the kernel's
+parent-death signal turned off (the watcher thread alone).
 """
 from __future__ import annotations
 
@@ -23,12 +23,12 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="re
 CHILD = textwrap.dedent("""
     import os, sys, time
     import numpy as np, scipy.sparse as sp
-    import bbweights.solvers.parallel as parallel
+    import bbweights.child_processes as child_processes
     from bbweights.solvers.box_qp import BoxQP, BoxQPOptions
     from bbweights.solvers.simplex_qp import SimplexQPOptions, solve_simplex_qp
 
     kind, pdeathsig = sys.argv[1], sys.argv[2] == "1"
-    parallel._USE_PDEATHSIG = pdeathsig
+    child_processes._USE_PDEATHSIG = pdeathsig
 
     def children():
         me, out = str(os.getpid()), []
@@ -56,8 +56,20 @@ CHILD = textwrap.dedent("""
     F = np.random.default_rng(0).normal(size=(k * k, 4))
     if kind == "pool":
         BoxQP(H, BoxQPOptions(workers=2)).solve(F, progress=hold)
-    else:
+    elif kind == "pipes":
         solve_simplex_qp(H, F, options=SimplexQPOptions(workers=3), progress=hold)  # this process, two forked groups
+    else:  # TetGen's child, on far more tetrahedra than it makes before the test kills this process
+        import threading
+        from bbweights.domain.tetgen_call import run_tetgen
+        from bbweights.examples import limb_3d
+
+        def tell():
+            while not children():
+                time.sleep(0.05)
+            print(" ".join(children()), flush=True)
+        threading.Thread(target=tell, daemon=True).start()
+        ex = limb_3d()
+        run_tetgen(ex.vertices, ex.faces, "pq1.2a1e-9Q", "the limb")
     print("finished without holding", flush=True)
 """)
 
@@ -72,7 +84,10 @@ def _alive(pid: int) -> bool:
 
 
 def _workers_of_killed_parent(kind: str, sig: int, pdeathsig: bool) -> list[int]:
-    """Start the child, read its workers' ids, send it ``sig``; returns the ids still alive 5 s later."""
+    """Start the child, read its workers' ids, send it ``sig``; returns the ids still alive 5 s later.
+
+    Those are then killed, so that a failing test leaves nothing running.
+    """
     proc = subprocess.Popen([sys.executable, "-c", CHILD, kind, "1" if pdeathsig else "0"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
@@ -80,20 +95,23 @@ def _workers_of_killed_parent(kind: str, sig: int, pdeathsig: bool) -> list[int]
         line = proc.stdout.readline() if ready else ""
         assert line and line[0].isdigit(), f"no worker ids from the child: {line!r} {proc.stderr.read() if not ready else ''}"
         pids = [int(p) for p in line.split()]
-        assert len(pids) == 2 and all(_alive(p) for p in pids)
+        assert len(pids) == (1 if kind == "tetgen" else 2) and all(_alive(p) for p in pids)
         os.kill(proc.pid, sig)
         proc.wait(timeout=10)
         deadline = time.monotonic() + 5
         while any(_alive(p) for p in pids) and time.monotonic() < deadline:
             time.sleep(0.05)
-        return [p for p in pids if _alive(p)]
+        left = [p for p in pids if _alive(p)]
+        for p in left:
+            os.kill(p, signal.SIGKILL)
+        return left
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
 
 
-@pytest.mark.parametrize("kind", ["pool", "pipes"])
+@pytest.mark.parametrize("kind", ["pool", "pipes", "tetgen"])
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
 def test_workers_end_when_their_parent_is_killed(kind, sig):
     assert _workers_of_killed_parent(kind, sig, pdeathsig=True) == []

@@ -6,7 +6,8 @@ process with no message. :func:`run_tetgen` forks a child that runs TetGen
 with its standard output and error sent to the null device and hands the
 mesh back through a pipe. A child killed by a signal, or one that exits
 without an answer, becomes a :class:`~bbweights.errors.MeshError` naming
-what was being meshed. Where processes cannot be forked (no ``fork`` start
+what was being meshed. The child ends with this process however it ends
+(``kill -9`` included). Where processes cannot be forked (no ``fork`` start
 method), TetGen runs in this process, with its printing silenced the same way.
 """
 from __future__ import annotations
@@ -22,6 +23,7 @@ import sys
 import numpy as np
 
 from .._optional import require
+from ..child_processes import die_with_parent
 from ..errors import MeshError
 
 
@@ -65,7 +67,7 @@ def run_tetgen(points: np.ndarray, faces: np.ndarray, switches: str, what: str,
             return _answer(_tetgen(points, faces, switches), switches, what)
     ctx = mp.get_context("fork")
     receive, send = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_child, args=(send, points, faces, switches, quiet), daemon=True)
+    child = ctx.Process(target=_child, args=(send, points, faces, switches, quiet, os.getpid()), daemon=True)
     child.start()
     send.close()
     try:
@@ -95,9 +97,13 @@ def _tetgen(points: np.ndarray, faces: np.ndarray, switches: str):
     return ("mesh", np.asarray(nodes, dtype=float), np.asarray(elems, dtype=np.int64))
 
 
-def _child(send, points, faces, switches, quiet) -> None:
-    """The forked child: TetGen's answer into the pipe, then an immediate exit (no clean-up of the parent's state)."""
+def _child(send, points, faces, switches, quiet, parent: int) -> None:
+    """The forked child: TetGen's answer into the pipe, then an immediate exit (no clean-up of the parent's state).
+
+    It ends with ``parent`` however that ends (:func:`~bbweights.child_processes.die_with_parent`).
+    """
     try:
+        die_with_parent(parent)
         faulthandler.disable()  # a crash here is reported by the parent, not dumped by the child
         if quiet:
             null = os.open(os.devnull, os.O_WRONLY)

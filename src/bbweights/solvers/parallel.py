@@ -8,34 +8,23 @@ back. Each worker's BLAS is limited to one thread, the processes being the
 parallelism.
 
 A worker ends when the process that forked it ends, however that ends
-(``kill -9`` included): see :func:`die_with_parent`.
+(``kill -9`` included): see :func:`~bbweights.child_processes.die_with_parent`.
 """
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
-import signal
-import sys
-import threading
-import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable, Iterator, TypeVar
+
+from ..child_processes import die_with_parent
 
 R = TypeVar("R")
 
 # Below this much work (matrix non-zeros times columns) forking costs more than it gains: measured, it
 # already pays for woody-sized 2-D problems (3.6 s -> 1.8 s on two cores) and for the demo's 0.2 s one.
 MIN_PARALLEL_WORK = 100_000
-
-# How often (seconds) a worker's watcher thread looks whether its parent still lives (where the kernel
-# cannot be asked to end the worker with its parent).
-PARENT_POLL_SECONDS = 0.5
-
-PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-_USE_PDEATHSIG = sys.platform.startswith("linux")  # tests turn it off to exercise the watcher alone
-
 
 def can_fork() -> bool:
     """Whether worker processes can be forked here (they inherit the solver instead of a pickled copy)."""
@@ -63,37 +52,6 @@ def one_blas_thread():
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(1)
-
-
-def die_with_parent(parent: int) -> None:
-    """Make this forked process end as soon as process ``parent`` (the one that forked it) ends.
-
-    Call it first thing in a worker, with the parent's ``os.getpid()`` taken
-    before the fork. On Linux the kernel is asked to SIGKILL this process
-    when the parent's forking thread exits (``prctl(PR_SET_PDEATHSIG)``),
-    which covers ``kill -9`` of the parent; everywhere a daemon thread also
-    checks every ``PARENT_POLL_SECONDS`` that ``os.getppid()`` is still
-    ``parent`` (an orphan is adopted by another process) and ends the process
-    with ``os._exit`` otherwise, even while its main thread is blocked
-    writing to a pipe nobody reads. A parent already gone ends it at once.
-    """
-    if _USE_PDEATHSIG:
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-        except (OSError, AttributeError):  # no prctl: the watcher alone
-            pass
-    if os.getppid() != parent:  # the parent ended before the request took effect
-        os._exit(1)
-
-    def watch():
-        while os.getppid() == parent:
-            time.sleep(PARENT_POLL_SECONDS)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="bbweights-parent-watch", daemon=True).start()
 
 
 class ColumnSteps:

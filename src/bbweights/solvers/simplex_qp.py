@@ -61,7 +61,8 @@ from .box_qp import Progress
 from .cg import conjugate_gradients
 from .factorization import factorize
 from .principal_blocks import PrincipalBlocks
-from .parallel import column_workers, die_with_parent, one_blas_thread
+from ..child_processes import die_with_parent
+from .parallel import column_workers, one_blas_thread
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective
 
 # The duality gap's solves with H are made afresh at least every this many steps, even where the lower
@@ -218,7 +219,7 @@ class _ColumnBlocks:
 def _serve(conn, group: _ColumnBlocks, parent: int, others: list) -> None:
     """A forked worker's loop: run ``(method, args)`` requests on ``group`` until told to stop (None).
 
-    It ends with ``parent`` however that ends (:func:`~.parallel.die_with_parent`), and when its pipe
+    It ends with ``parent`` however that ends (:func:`~bbweights.child_processes.die_with_parent`), and when its pipe
     closes. ``others`` are the parent's ends of this worker's pipe and of the earlier workers', inherited
     by the fork: closed here, so that each end lives in one process only.
     """
