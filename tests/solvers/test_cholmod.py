@@ -139,6 +139,9 @@ def test_the_declared_common_reads_back_cholmods_defaults():
 def test_a_dropped_factor_gives_its_memory_back():
     _, common = direct._common()
     A = wide_spd_block()
+    # CHOLMOD keeps the workspace of a thread's first factorization in its common until the thread ends:
+    # made first, so that only the factor itself is counted (the test no longer depends on running after others).
+    direct.Factor(A, None, simplicial=False).solve(np.ones(A.shape[0]))
     before = common.memory_inuse
     f = direct.Factor(A, None, simplicial=False)
     f.solve(np.ones(A.shape[0]))
