@@ -10,6 +10,7 @@ from bbweights.examples import character_2d
 from bbweights.methods import WeightProblem, biharmonic_weights, bounded_biharmonic_weights
 from bbweights.rig import boundary_conditions
 from bbweights.solvers.box_qp import BoxQPOptions
+from bbweights.solvers.simplex_qp import SimplexQPOptions
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +108,6 @@ def _free_vertex(V, bcs, count=1):
 def test_box_options_are_refused_by_the_coupled_solve_and_its_own_options_are_used(character):
     # The case: these options used to be dropped, and the solve succeeded after 6 steps.
     from bbweights.solvers.result import QPStatus
-    from bbweights.solvers.simplex_qp import SimplexQPOptions
 
     V, F, bcs = character
     with pytest.raises(InputError, match="options: BoxQPOptions do not apply to the coupled partition-of-unity "
@@ -227,3 +227,19 @@ def test_the_coarse_start_option(character):
     np.testing.assert_allclose(a.weights, b.weights, atol=1e-9)  # below the threshold: the same solve
     with pytest.raises(InputError, match="coarse_start must be True or False"):
         compute_weights(mesh, ex.rig, options={"coarse_start": "yes"})
+
+
+def test_coarse_start_of_the_coupled_partition_of_unity_solve(monkeypatch):
+    import bbweights.methods.bbw as bbw_module
+
+    ex = character_2d(n_boundary=120)
+    V, F = triangulate_outline(ex.outline, rig=ex.rig, max_area=2e-4)
+    bcs = boundary_conditions(V, ex.rig)
+    P = WeightProblem.build(V, F, bcs.b, bcs.bc)
+    monkeypatch.setattr(bbw_module, "COARSE_START_MIN_VERTICES", 5_000)
+    cold = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, problem=P, partition_of_unity=True, coarse_start=False)
+    warm = bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, problem=P, partition_of_unity=True)
+    assert warm.solver.success and warm.solver.total_duality_gap <= SimplexQPOptions().gap_tol
+    assert warm.energy.sum() == pytest.approx(cold.energy.sum(), rel=2 * SimplexQPOptions().gap_tol)
+    assert np.abs(warm.weights.sum(axis=1) - 1).max() <= 1e-9
+    assert warm.solver.total_iterations < cold.solver.total_iterations / 2

@@ -114,7 +114,8 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
         ``b`` must allow their ``bc`` values' non-zeros. None: all.
     coarse_start : bool
         On triangle meshes of at least :data:`COARSE_START_MIN_VERTICES`
-        vertices solved per handle by ``"pdas"`` without a ``warm_start``,
+        vertices solved by ``"pdas"`` (per handle, or coupled by
+        ``partition_of_unity`` without a ``support``) without a ``warm_start``,
         start from the weights of a coarser triangulation of the same shape
         (:func:`~bbweights.domain.coarsen.coarse_triangulation`, triangles
         :data:`COARSE_START_FACTOR` times as large, solved the same way and
@@ -209,6 +210,8 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
                                                            progress=progress)
     elif partition_of_unity and solver == "pdas":
         opts = check_options(options, SimplexQPOptions, "the coupled partition-of-unity solve")
+        if X0 is None and coarse_start and free_support is None:
+            X0 = _coarse_start(V, T, P, opts, progress, partition_of_unity=True)
         res = solve_simplex_qp(P.H, P.F, x0=X0, options=opts, offset=P.fixed_energy, support=free_support,
                                progress=progress)
     elif partition_of_unity:
@@ -247,8 +250,11 @@ def _per_column_reference(P: WeightProblem, solver: str, progress: Progress | No
                          f"{solver}: " + ("solved" if ok else "some columns failed"))
 
 
-def _coarse_start(V, T, P: WeightProblem, options: BoxQPOptions | None, progress: Progress | None):
+def _coarse_start(V, T, P: WeightProblem, options: BoxQPOptions | SimplexQPOptions | None,
+                  progress: Progress | None, partition_of_unity: bool = False):
     """``(len(P.free), m)`` start from the raw weights of a coarser triangulation, or None where none applies.
+
+    The coarse mesh is solved as the fine one is: per handle, or with ``partition_of_unity`` coupled.
 
     None for tetrahedra, meshes below :data:`COARSE_START_MIN_VERTICES`, a
     coarse mesh not at least half as small, or one that could not be made or
@@ -270,7 +276,8 @@ def _coarse_start(V, T, P: WeightProblem, options: BoxQPOptions | None, progress
         0, total, f"coarse start on {len(coarse.vertices):,} vertices: {message}"))
     try:
         r = bounded_biharmonic_weights(coarse.vertices, coarse.triangles, coarse.kept, P.bc, order=P.order,
-                                       normalize=False, options=options, progress=say)
+                                       normalize=False, partition_of_unity=partition_of_unity, options=options,
+                                       progress=say)
     except BBWError:
         return None
     W0 = coarse.interpolation(V2) @ r.raw
