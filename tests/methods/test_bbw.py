@@ -243,3 +243,21 @@ def test_coarse_start_of_the_coupled_partition_of_unity_solve(monkeypatch):
     assert warm.energy.sum() == pytest.approx(cold.energy.sum(), rel=2 * SimplexQPOptions().gap_tol)
     assert np.abs(warm.weights.sum(axis=1) - 1).max() <= 1e-9
     assert warm.solver.total_iterations < cold.solver.total_iterations / 2
+
+
+def test_no_coarse_start_for_a_triangle_surface_in_3d(monkeypatch):
+    """A coarse start re-triangulates a planar region: a curved surface in 3-D starts without one."""
+    import bbweights.methods.bbw as bbw_module
+
+    ex = character_2d(n_boundary=120)
+    V, F = triangulate_outline(ex.outline, rig=ex.rig, max_area=2e-4)
+    bcs = boundary_conditions(V, ex.rig)
+    monkeypatch.setattr(bbw_module, "COARSE_START_MIN_VERTICES", 5_000)
+    flat = np.column_stack([V, np.full(len(V), 0.25)])            # planar, a constant third column
+    bumped = np.column_stack([V, 0.3 * np.sin(3 * V[:, 0]) * np.cos(2 * V[:, 1])])
+    for W, expected in ((flat, True), (bumped, False)):
+        messages = []
+        r = bounded_biharmonic_weights(W, F, bcs.b, bcs.bc,
+                                       progress=lambda done, total, message: messages.append(message))
+        assert r.solver.success
+        assert any(m.startswith("coarse start on") for m in messages) is expected

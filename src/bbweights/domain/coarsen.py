@@ -6,8 +6,8 @@ start): a weight's support grows by about two rings of vertices per
 active-set step, so a start whose zero set is already close to the final one
 saves most of the steps. The coarser mesh keeps the domain's boundary (every
 boundary vertex and edge, so holes stay holes) and the vertices that carry
-boundary conditions, and fills the rest with Triangle's quality
-triangles of a given larger area.
+boundary conditions, and fills the rest with Triangle's quality triangles of
+a given larger area (:func:`~.triangulate.retriangulate_boundary`).
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ import scipy.sparse as sp
 from ..errors import MeshError
 from ..geometry import simplex_signed_volumes
 from .transfer import locate_in_simplices, rows_matrix
-from .validate import boundary_edges
+from .triangulate import retriangulate_boundary
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,12 +65,17 @@ class CoarseMesh:
 def coarse_triangulation(V: np.ndarray, T: np.ndarray, keep: np.ndarray, factor: float) -> CoarseMesh:
     """Triangulate the region of the 2-D mesh ``(V, T)`` again, with triangles ``factor`` times as large.
 
+    :func:`~.triangulate.retriangulate_boundary` with a largest area of
+    ``factor`` times the mesh's mean triangle area: Triangle's quality
+    triangles (angles of at least 30 degrees) inside the boundary loops (holes
+    stay holes), with the kept vertices.
+
     Parameters
     ----------
-    V : (n, 2) float
-        Vertices.
+    V : (n, 2) or (n, 3) float
+        Vertices (a third column must be constant).
     T : (t, 3) int
-        Triangles of a mesh whose boundary edges form closed loops.
+        Triangles.
     keep : (k,) int
         Vertices that must be vertices of the coarse mesh too (those with
         boundary conditions); boundary vertices always are.
@@ -81,53 +86,28 @@ def coarse_triangulation(V: np.ndarray, T: np.ndarray, keep: np.ndarray, factor:
     Returns
     -------
     CoarseMesh
-        Triangle's quality triangulation (angles of at least 30 degrees) of
-        the boundary loops with the kept vertices inside; triangles of the
-        loops' holes are left out (those whose centroid lies in no triangle
-        of ``T``).
 
     Raises
     ------
     MeshError
-        Triangle could not triangulate the boundary (e.g. boundary loops that
-        cross), or nothing was left.
+        Not a planar triangle mesh, or Triangle could not mesh its boundary.
 
     Examples
     --------
-    >>> x = np.linspace(0, 1, 9)
-    >>> V = np.column_stack([np.tile(x, 9), np.repeat(x, 9)])
-    >>> i = np.arange(81).reshape(9, 9)
-    >>> a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, 1:].ravel(), i[1:, :-1].ravel()
-    >>> T = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
-    >>> C = coarse_triangulation(V, T, keep=np.array([40]), factor=4)
-    >>> len(C.vertices) < len(V), C.vertices[C.kept].tolist()
-    (True, [[0.5, 0.5]])
+    >>> from bbweights.domain import triangulate_outline
+    >>> V, T = triangulate_outline(np.array([[0., 0], [1, 0], [1, 1], [0, 1]]), max_area=1e-3)
+    >>> C = coarse_triangulation(V, T, keep=np.array([len(V) - 1]), factor=16)
+    >>> len(C.vertices) < len(V) / 2, bool(np.all(C.vertices[C.kept] == V[-1]))
+    (True, True)
     """
-    import triangle
-
     V = np.asarray(V, dtype=float)
     T = np.asarray(T, dtype=np.int64)
-    if V.shape[1] != 2:
-        raise MeshError(f"a coarse triangulation needs a 2-D mesh, got vertices of {V.shape[1]} coordinates")
-    E = boundary_edges(T)
-    ring = np.unique(E)
-    keep = np.asarray(keep, dtype=np.int64)
-    inner = np.setdiff1d(np.unique(keep), ring)
-    points = np.concatenate([ring, inner])
-    where = np.full(len(V), -1, dtype=np.int64)
-    where[points] = np.arange(len(points))
-    area = float(factor) * float(np.abs(simplex_signed_volumes(V, T)).mean())
-    try:
-        out = triangle.triangulate({"vertices": V[points], "segments": where[E]}, f"pq30a{area:.17g}Q")
-    except Exception as err:  # Triangle raises bare RuntimeErrors
-        raise MeshError(f"Triangle could not triangulate the mesh's boundary for a coarse start: {err}") from err
-    Vc, Tc = np.asarray(out["vertices"], dtype=float), np.asarray(out["triangles"], dtype=np.int64)
-    # Triangle fills the holes that the segments bound: keep the triangles whose centroid is in the mesh.
-    inside, _ = locate_in_simplices(V, T, Vc[Tc].mean(axis=1), tol=1e-9)
-    Tc = Tc[inside >= 0]
-    if not len(Tc):
-        raise MeshError("the coarse triangulation of the mesh's boundary left no triangle inside the mesh")
-    return CoarseMesh(vertices=Vc, triangles=Tc, kept=where[keep])
+    if V.ndim != 2 or V.shape[1] not in (2, 3) or T.ndim != 2 or T.shape[1] != 3:
+        raise MeshError(f"a coarse triangulation needs a 2-D triangle mesh, got vertices of shape {V.shape} and "
+                        f"elements of shape {T.shape}")
+    area = float(factor) * float(np.abs(simplex_signed_volumes(V[:, :2], T)).mean())
+    Vc, Tc, kept = retriangulate_boundary(V, T, keep, max_area=area)
+    return CoarseMesh(vertices=Vc, triangles=Tc, kept=kept)
 
 
 __all__ = ["CoarseMesh", "coarse_triangulation"]

@@ -430,15 +430,7 @@ def remesh_2d(V: np.ndarray, F: np.ndarray, rig, max_area: float | None = None,
     >>> V2[:4].tolist() == V.tolist(), [0.3, 0.4] in V2.tolist()
     (True, True)
     """
-    V = check_vertices(V)
-    if V.shape[1] == 3:
-        spread = float(np.ptp(V[:, 2]))
-        if spread > SNAP_TOLERANCE * bounding_box_diagonal(V):
-            raise MeshError(f"V: a 2-D mesh needs constant z, but z ranges over {spread:.6g}")
-        V = V[:, :2]
-    V = np.ascontiguousarray(V)
-    validate_mesh(V, F)
-    F = orient_triangles_2d(V, F)
+    V, F = _planar_mesh(V, F)
     diag = bounding_box_diagonal(V)
     _check_unique(V, 0.0, "V")
     E = boundary_edges(F)
@@ -447,3 +439,79 @@ def remesh_2d(V: np.ndarray, F: np.ndarray, rig, max_area: float | None = None,
     _embed_rig(pslg, rig)
     points, segs = pslg.result()
     return _triangulate(points, segs, None, inside, max_area, min_angle)
+
+
+def retriangulate_boundary(V: np.ndarray, F: np.ndarray, keep: np.ndarray, max_area: float,
+                           min_angle: float | None = 30.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Triangulate the region of a 2-D mesh anew from its boundary and the vertices ``keep`` alone.
+
+    Unlike :func:`remesh_2d`, the other vertices are not kept: with a
+    ``max_area`` larger than the mesh's triangles the result is a coarser
+    mesh of the same region (holes stay holes).
+
+    Parameters
+    ----------
+    V : (n, 2) or (n, 3) float
+        Vertices; a third column must be constant and is dropped.
+    F : (f, 3) int
+        Triangles of a valid mesh.
+    keep : (k,) int
+        Vertices to keep besides the boundary's.
+    max_area, min_angle : float
+        As in :func:`triangulate_outline`.
+
+    Returns
+    -------
+    V2 : (n2, 2) float
+        The boundary vertices (in increasing index), then the other kept
+        vertices, then Steiner points.
+    F2 : (f2, 3) int
+        Counter-clockwise triangles.
+    kept : (k,) int
+        The vertex of ``V2`` at each ``keep`` vertex, in the order given.
+
+    Raises
+    ------
+    MeshError
+        As :func:`remesh_2d`.
+
+    Examples
+    --------
+    >>> x = np.linspace(0, 1, 9)
+    >>> V = np.column_stack([np.tile(x, 9), np.repeat(x, 9)])
+    >>> i = np.arange(81).reshape(9, 9)
+    >>> a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, 1:].ravel(), i[1:, :-1].ravel()
+    >>> T = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    >>> V2, F2, kept = retriangulate_boundary(V, T, np.array([40]), max_area=0.05)
+    >>> len(V2) < len(V), V2[kept].tolist()
+    (True, [[0.5, 0.5]])
+    """
+    V, F = _planar_mesh(V, F)
+    E = boundary_edges(F)
+    keep = np.asarray(keep, dtype=np.int64)
+    ring = np.unique(E)
+    points = np.concatenate([ring, np.setdiff1d(np.unique(keep), ring)])
+    where = np.full(len(V), -1, dtype=np.int64)
+    where[points] = np.arange(len(points))
+    inside = lambda X: winding_number_2d(V, E, X) > 0.5  # noqa: E731
+    V2, F2 = _triangulate(V[points], where[E], None, inside, max_area, min_angle)
+    return V2, F2, where[keep]
+
+
+def _planar_mesh(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(V (n, 2), F)`` of a valid 2-D mesh, counter-clockwise; a constant third column of ``V`` is dropped.
+
+    Raises
+    ------
+    MeshError
+        Non-planar ``V``, or an invalid mesh (:func:`validate_mesh`).
+    """
+    V = check_vertices(V)
+    if V.shape[1] == 3:
+        spread = float(np.ptp(V[:, 2]))
+        if spread > SNAP_TOLERANCE * bounding_box_diagonal(V):
+            raise MeshError(f"V: a 2-D mesh needs constant z, but z ranges over {spread:.6g}")
+        V = V[:, :2]
+    V = np.ascontiguousarray(V)
+    validate_mesh(V, F)
+    return V, orient_triangles_2d(V, F)

@@ -22,9 +22,7 @@ SOLVERS = ("pdas", "clarabel", "osqp")
 #: Triangle meshes from this many vertices on start from a coarser mesh's weights (``coarse_start``).
 COARSE_START_MIN_VERTICES = 20_000
 #: The coarse mesh's triangles are at most this many times the mesh's mean triangle area (a quarter of the
-#: edge length): on the scaling benchmark's 75,000-vertex character, 165 active-set steps from the coarse
-#: start against 770 from the unconstrained one (a coarse mesh of 4 times the area: 145, but a coarse solve
-#: seven times as long).
+#: edge length; docs/solver-design.md gives the measurements behind it).
 COARSE_START_FACTOR = 16.0
 #: Interpolated start values below this start at zero (on the bound).
 COARSE_START_ZERO = 1e-6
@@ -256,18 +254,18 @@ def _coarse_start(V, T, P: WeightProblem, options: BoxQPOptions | SimplexQPOptio
 
     The coarse mesh is solved as the fine one is: per handle, or with ``partition_of_unity`` coupled.
 
-    None for tetrahedra, meshes below :data:`COARSE_START_MIN_VERTICES`, a
-    coarse mesh not at least half as small, or one that could not be made or
-    solved (the solve then starts from the unconstrained solution).
+    None for tetrahedra, triangle surfaces in 3-D, meshes below
+    :data:`COARSE_START_MIN_VERTICES`, a coarse mesh not at least half as
+    small, or one that could not be made or solved (the solve then starts
+    from the unconstrained solution).
     """
     from ..domain.coarsen import coarse_triangulation
     from ..errors import BBWError
 
     if T is None or np.shape(T)[1] != 3 or P.n < COARSE_START_MIN_VERTICES:
         return None
-    V2 = np.asarray(V, dtype=float)[:, :2]
-    try:
-        coarse = coarse_triangulation(V2, T, P.b, COARSE_START_FACTOR)
+    try:  # a MeshError for a triangle surface in 3-D (not planar)
+        coarse = coarse_triangulation(V, T, P.b, COARSE_START_FACTOR)
     except BBWError:
         return None
     if 2 * len(coarse.vertices) > P.n:
@@ -280,7 +278,7 @@ def _coarse_start(V, T, P: WeightProblem, options: BoxQPOptions | SimplexQPOptio
                                        progress=say)
     except BBWError:
         return None
-    W0 = coarse.interpolation(V2) @ r.raw
+    W0 = coarse.interpolation(np.asarray(V, dtype=float)[:, :2]) @ r.raw
     W0[W0 < COARSE_START_ZERO] = 0.0  # the interpolation's tails start on the bound
     return W0[P.free]
 
