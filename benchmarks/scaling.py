@@ -158,9 +158,12 @@ def begin(name):
     peak["job"], peak["worker"] = 0.0, 0.0
     clock.update(t=now, name=name)
 
-def grid(side):
+def grid_vertices(side):
     x = np.linspace(0.0, 1.0, side)
-    V = np.column_stack([np.tile(x, side), np.repeat(x, side)])
+    return np.column_stack([np.tile(x, side), np.repeat(x, side)])
+
+def grid(side):
+    V = grid_vertices(side)
     idx = np.arange(side * side).reshape(side, side)
     a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
     T = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
@@ -186,7 +189,7 @@ if start == "nested":
         levels.append({"vertices": s * s, "seconds": time.perf_counter() - t, "steps": [int(k) for k in r.solver.iterations]})
         print(f"  coarser grid {s} x {s}: {levels[-1]['steps']} steps, {levels[-1]['seconds']:.1f} s", file=sys.stderr, flush=True)
         nxt = sides[sides.index(s) - 1]
-        W = CoarseMesh(Vc, Tc, hc).interpolation(grid(nxt)[0]) @ r.raw
+        W = CoarseMesh(Vc, Tc, hc).interpolation(grid_vertices(nxt)) @ r.raw
     X0 = W
 else:
     X0 = None

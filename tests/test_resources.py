@@ -126,15 +126,23 @@ def test_a_large_sparse_matrix_is_factored_supernodally():
         linalg.SIMPLICIAL_MAX_ROWS = old
 
 
-def test_the_box_solver_refuses_before_factoring_what_cannot_fit(monkeypatch):
+def predictable_problem(seed: int):
+    """``(H, F)``: a 900-unknown biharmonic grid and 3 columns, for solvers whose memory CHOLMOD predicts.
+
+    Skips where CHOLMOD is not called directly (there is no prediction then).
+    """
     from bbweights.solvers import cholmod
-    from bbweights.solvers import factorization as linalg
-    from bbweights.solvers.box_qp import BoxQP, BoxQPOptions
 
     if not cholmod.available():
         pytest.skip("the prediction needs CHOLMOD called directly")
-    H = grid_biharmonic(30)
-    F = np.random.default_rng(0).normal(size=(900, 3))
+    return grid_biharmonic(30), np.random.default_rng(seed).normal(size=(900, 3))
+
+
+def test_the_box_solver_refuses_before_factoring_what_cannot_fit(monkeypatch):
+    from bbweights.solvers import factorization as linalg
+    from bbweights.solvers.box_qp import BoxQP, BoxQPOptions
+
+    H, F = predictable_problem(0)
     q = BoxQP(H, BoxQPOptions(workers=1))
     need = q.memory_needed(3, 1)
     monkeypatch.setattr(resources, "available_memory", lambda: need // 2)
@@ -147,13 +155,9 @@ def test_the_box_solver_refuses_before_factoring_what_cannot_fit(monkeypatch):
 
 
 def test_fewer_workers_where_memory_is_short_and_the_progress_says_so(monkeypatch):
-    from bbweights.solvers import cholmod
     from bbweights.solvers.box_qp import BoxQP, BoxQPOptions
 
-    if not cholmod.available():
-        pytest.skip("the prediction needs CHOLMOD called directly")
-    H = grid_biharmonic(30)
-    F = np.random.default_rng(1).normal(size=(900, 3))
+    H, F = predictable_problem(1)
     q = BoxQP(H, BoxQPOptions(workers=2))
     one, two = q.memory_needed(3, 1), q.memory_needed(3, 2)
     assert one < two
@@ -168,14 +172,12 @@ def test_fewer_workers_where_memory_is_short_and_the_progress_says_so(monkeypatc
 
 
 def test_the_coupled_solver_refuses_too(monkeypatch):
-    from bbweights.solvers import cholmod
     from bbweights.solvers.simplex_qp import solve_simplex_qp
 
-    if not cholmod.available():
-        pytest.skip("the prediction needs CHOLMOD called directly")
+    H, F = predictable_problem(2)
     monkeypatch.setattr(resources, "available_memory", lambda: 100_000)
     with pytest.raises(ResourceError, match=r"coupled partition-of-unity solve .* \(without partition of unity\)"):
-        solve_simplex_qp(grid_biharmonic(30), np.random.default_rng(2).normal(size=(900, 3)))
+        solve_simplex_qp(H, F)
 
 
 def test_meshing_is_refused_from_the_area_asked_for_before_triangle_runs(monkeypatch):

@@ -475,9 +475,7 @@ def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None,
     ``x0`` where given, in the same processes and with the same linear
     solver), and that solution starts the constrained solve: its active
     bounds are most of the final ones, and the box solver's steps are
-    cheaper (on the hand's monotonic weights: 121 constrained steps after
-    219 box steps, against 253 constrained steps from the unconstrained
-    start).
+    cheaper (docs/solver-design.md, monotonic weights).
 
     Raises
     ------

@@ -151,18 +151,9 @@ class RigGizmos:
     def set_pose(self, rotations=None, translations=None) -> None:
         """Move the gizmos to a pose (the caller batches it with ``server.atomic()``).
 
-        Parameters
-        ----------
-        rotations : (nb, 4), (nb, d, d), (nb,) float or None
-            Each bone's rotation about its start joint, relative to its parent, in any
-            form :func:`bbweights.deform.forward_kinematics` takes; None: rest.
-        translations : (p, d) float or None
-            Translations of the point handles; None: none.
-
-        Raises
-        ------
-        InputError
-            Rotations or translations of the wrong shape, or not rotations.
+        ``rotations`` and ``translations`` and the InputError for wrong ones
+        are those of the public :meth:`bbweights.viz.viewer.Viewer.set_pose`,
+        which calls this.
         """
         from ..deform import as_rotation_matrices
 
