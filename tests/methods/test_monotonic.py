@@ -159,11 +159,10 @@ def test_shared_cases_have_no_spurious_extrema(name):
     assert r.weights.min() >= 0 and r.weights.max() <= 1
     np.testing.assert_allclose(r.weights.sum(axis=1), 1.0, atol=1e-12)
     np.testing.assert_array_equal(r.raw[cond.b], cond.bc)
-    # Our active-set columns are certified by their duality gap (or a KKT point); a column that cycled
-    # twice is Clarabel's (converged, or success would be False), whose polish may not give a residual: it
-    # must be feasible.
-    ours = ~r.solver.fallbacks
-    assert np.all((r.solver.duality_gap[ours] <= ConstrainedQPOptions().gap_tol) | (r.solver.kkt_residual[ours] <= 1e-9))
+    # Every column is ours: none churns into the fallback (glued plateaus take the flow rule), each
+    # certified by its duality gap or a KKT point.
+    assert not r.solver.fallbacks.any()
+    assert np.all((r.solver.duality_gap <= ConstrainedQPOptions().gap_tol) | (r.solver.kkt_residual <= 1e-9))
     assert r.solver.max_violation <= 1e-9
     assert r.info["repair"]["left"] == 0 and r.info["repair"]["largest_move"] <= 1e-2
     # The unconstrained biharmonic weights on the same problem have spurious extrema (the benchmark

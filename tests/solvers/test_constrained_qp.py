@@ -109,6 +109,33 @@ def test_order_constraints_on_a_grid_converge_without_fallback(seed):
     assert ours.kkt_residual[0] <= 1e-9
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_two_way_order_on_a_grid_matches_clarabel(seed, monkeypatch):
+    """Order along both grid directions: glued plateaus with cycles, where the flow rule takes over."""
+    import bbweights.solvers.constrained_qp as module
+
+    calls = []
+    flows = module.flow_multipliers
+    monkeypatch.setattr(module, "flow_multipliers", lambda *a, **kw: calls.append(1) or flows(*a, **kw))
+    k = 12
+    H, f, _ = grid_laplacian_problem(k, seed)
+    n = k * k
+    idx = np.arange(n).reshape(k, k)
+    order = np.concatenate([np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1),
+                            np.stack([idx[1:, :].ravel(), idx[:-1, :].ravel()], 1)])
+    c = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order)
+    ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c)
+    ref = reference(H, f, c)
+    assert ours.success and not ours.fallbacks.any()
+    x = ours.x[:, 0].reshape(k, k)
+    assert np.all(np.diff(x, axis=0) >= 0.0) and np.all(np.diff(x, axis=1) >= 0.0)  # exactly
+    energy = abs(ref.objective[0])
+    assert ours.objective[0] - ref.objective[0] <= ours.duality_gap[0] * energy + 1e-7 * energy
+    assert ours.objective[0] - ref.objective[0] >= -1e-7 * energy
+    if seed in (0, 3):  # these churn under the sign rule
+        assert calls
+
+
 def test_glued_entries_are_exactly_equal():
     H = sp.identity(3, format="csr")
     f = np.array([1.0, -1.0, 0.3])

@@ -12,7 +12,8 @@ import re
 import pytest
 
 MODULES = ["bbweights.solvers.box_qp", "bbweights.solvers.simplex_qp", "bbweights.solvers.constrained_qp",
-           "bbweights.solvers.reference", "bbweights.solvers.result", "bbweights.solvers.active_set"]
+           "bbweights.solvers.reference", "bbweights.solvers.result", "bbweights.solvers.active_set",
+           "bbweights.solvers.multiplier_flow"]
 
 # A time (0.21 s, 80 ms, 1.6 to 2.0 s), a comparison of measured numbers, a commit hash.
 MEASUREMENT = re.compile(r"\b\d+(?:\.\d+)?\s?(?:s|ms|seconds)\b(?![-\w])|\b\d[\d.,]*\s+against\s+\d|"

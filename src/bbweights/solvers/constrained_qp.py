@@ -12,17 +12,15 @@ with ``H`` sparse symmetric positive definite. Monotonicity constraints of
 controlled-extrema weights are order constraints; user constraints are general
 rows.
 
-Why this works fast: an *active* order constraint says ``x[u] = x[v]`` and an
-active bound says ``x[i] = lo[i]``, so a set of active simple constraints glues
-the unknowns into groups, each either free or fixed at a bound value. The
-equality-constrained subproblem of a primal-dual active-set (PDAS, semismooth
-Newton) step is then an unconstrained problem in the group values,
-``Z' H Z y = -Z'(H x_fixed + f)`` with the 0/1 aggregation matrix ``Z``: a
-sparse SPD system that CHOLMOD factors like BBW's free block. Active general
-rows (few, by assumption) are added through their Schur complement. The
-order and bound multipliers then solve ``C_S' lambda = r`` on the graph of
-active constraints; we take its minimum-norm solution ``lambda = C_S nu`` with
-``(C_S' C_S) nu = r``, a graph-Laplacian system.
+Why this works fast: active order constraints (``x[u] = x[v]``) and bounds
+(``x[i] = lo[i]``) glue the unknowns into groups, free or fixed at a bound.
+A primal-dual active-set (PDAS) step is then an unconstrained problem in the
+group values, ``Z' H Z y = -Z'(H x_fixed + f)`` (``Z`` the 0/1 aggregation
+matrix), assembled from the free groups' rows alone
+(:class:`~.principal_blocks.PrincipalBlocks`) and factored by CHOLMOD; the
+few active general rows enter through their Schur complement. The order and
+bound multipliers solve ``C_S' lambda = r`` on the active graph; first its
+minimum-norm solution, ``(C_S' C_S) nu = r`` and ``lambda = C_S nu``.
 
 Stopping tests, in this order at every step:
 
@@ -30,22 +28,23 @@ Stopping tests, in this order at every step:
    clipped, then raised or lowered along the order constraints), has its
    distance to the optimum bounded by ``p(feasible) - L(x) + 1/2 r'H^-1 r``
    with the step's multipliers (signs clipped; weak duality). The column
-   stops with that point, which satisfies every constraint to ``tol`` and
-   the order constraints exactly, once the bound is at most ``gap_tol`` of
-   its energy (the rule of :class:`~.active_set.ActiveSetStop`).
-2. **Fixed point.** The active sets repeat: ``x`` then satisfies the active
-   constraints exactly (glued entries are equal in floating point), the
-   inactive ones to ``tol``, and its multipliers are non-negative to ``tol``
-   in gradient units: a KKT point. ``gap_tol = 0`` stops only here.
+   stops with that point (every constraint to ``tol``, the order ones
+   exactly) once the bound is at most ``gap_tol`` of its energy.
+2. **Fixed point.** The active sets repeat: a KKT point (glued entries
+   exactly equal, multipliers non-negative to ``tol`` in gradient units).
+   ``gap_tol = 0`` stops only here.
 
-A repeated earlier active set (cycling) switches to the careful rule: every
-violated constraint is still added, but only the one with the most negative
-multiplier is released per step. A second repeat, or the iteration cap,
-hands the column to the Clarabel reference backend.
-
-Each step's system ``Z'HZ`` is assembled from the rows of the free groups
-alone (:class:`~.principal_blocks.PrincipalBlocks`), as its upper triangle,
-all that CHOLMOD reads, and factored supernodally.
+Releasing: each step adds every violated constraint and, by the *sign rule*,
+releases every active one with a negative multiplier. Where the active graph
+has cycles (glued plateaus) the minimum-norm multipliers can be negative
+though non-negative ones exist, and the sets churn. After ``CHURN_STEPS``
+steps that each added back ``CHURN_FRACTION`` of what the step before had
+released, or a cycle, the *flow rule* takes over where the gap can stop the
+column: multipliers from a maximum flow, and where none exist, only the
+minimum cut's constraints released (:mod:`~.multiplier_flow`). Its fixed
+point, if not certified, goes back to the sign rule. A cycle after that
+switches to the careful rule (only the most negative multiplier released per
+step); a cycle again, or the iteration cap, hands the column to Clarabel.
 """
 from __future__ import annotations
 
@@ -59,6 +58,7 @@ import scipy.sparse as sp
 from ..errors import InfeasibleError, InputError, SolverError
 from .active_set import ActiveSetStop
 from .factorization import factorize
+from .multiplier_flow import flow_multipliers
 from .parallel import column_workers, map_columns
 from .principal_blocks import PrincipalBlocks
 from .result import QPResult, QPStatus, quadratic_objective, total_gap
@@ -70,6 +70,11 @@ from ..progress import Progress
 # round moves the values one constraint further along the chains; near the optimum a step's violations
 # are local and settle in a few to a few tens of rounds.
 CLOSURE_ROUNDS = 64
+
+# When the flow rule takes over from the sign rule (ConstrainedQP._column): after CHURN_STEPS steps that each
+# added back at least CHURN_FRACTION of the constraints the step before released.
+CHURN_FRACTION = 0.25
+CHURN_STEPS = 3
 
 
 @dataclass(frozen=True)
@@ -302,16 +307,17 @@ class ConstrainedQP:
         group[~fixed_var] = np.unique(lab[~fixed_var], return_inverse=True)[1]
         return group, xf, label, is_fixed, None
 
-    def _step(self, f, c: LinearConstraints, E, val, S, R_eq, R_in_act):
+    def _step(self, f, c: LinearConstraints, E, val, S, R_eq, R_in_act, flows: bool):
         """Solve the subproblem of active sets ``S`` (edges) and ``R_in_act`` (rows).
 
-        Returns ``(x, lam, mu_in, conflict)`` where ``conflict`` is a bool mask
-        over edges to drop (not None only when the active edges glue fixed
-        values that differ).
+        Returns ``(x, lam, mu_in, release, conflict)``: ``release`` is the
+        edges to release (see :meth:`_edge_multipliers`; ``flows`` chooses
+        the rule) and ``conflict`` a bool mask over edges to drop (not None
+        only when the active edges glue fixed values that differ).
         """
         group, xf, label, is_fixed, conflict = self._aggregate(E, val, S)
         if conflict is not None:
-            return None, None, None, conflict
+            return None, None, None, None, conflict
         # The rows of the unknowns in free groups, and their upper triangle where no group is merged (Z is
         # the identity then; CHOLMOD reads the upper triangle only).
         g = int(group.max(initial=-1)) + 1
@@ -342,18 +348,28 @@ class ConstrainedQP:
         x = xf.copy()
         x[idx] = y[col]
         r = self.H @ x + f + (A_act.T @ mu if A_act.shape[0] else 0.0)
-        lam = self._edge_multipliers(r, E, S, label, is_fixed)
+        free_group = np.where(is_fixed[label[:self.n]], -1, label[:self.n])
+        lam, release = self._edge_multipliers(r, E, S, label, is_fixed, free_group,
+                                              self.options.tol * self._gradient_scale(f, x), flows)
         mu_in = np.zeros(c.A_in.shape[0])
         mu_in[np.flatnonzero(R_in_act)] = mu[int(R_eq.sum()):]
-        return x, lam, mu_in, None
+        return x, lam, mu_in, release, None
 
-    def _edge_multipliers(self, r, E, S, label, is_fixed):
-        """Minimum-norm ``lambda >= ?`` with ``C_S' lambda = r`` on the active constraint graph."""
+    def _edge_multipliers(self, r, E, S, label, is_fixed, free_group, threshold: float, flows: bool):
+        """Multipliers of the active edges ``S`` with ``C_S' lambda = r``, and the edges to release.
+
+        First the minimum-norm solution (a graph-Laplacian system). Without
+        ``flows`` the edges to release are those whose multiplier is below
+        ``-threshold``. With ``flows``, the components of the active graph
+        that hold such an edge take non-negative multipliers from a maximum
+        flow instead (:mod:`~.multiplier_flow`), and release the minimum cut's
+        edges where none exist. Returns ``(lam (p,), release (p,) bool)``.
+        """
         n = self.n
         lam = np.zeros(len(E))
         idx = np.flatnonzero(S)
         if not len(idx):
-            return lam
+            return lam, np.zeros(len(E), bool)
         Es = E[idx]
         # C_S: +1 at the upper end, -1 at the lower end, variables only.
         rows = np.concatenate([np.arange(len(Es)), np.arange(len(Es))])
@@ -374,7 +390,16 @@ class ConstrainedQP:
             Lk = L[solve_at][:, solve_at]
             nu[solve_at] = factorize(Lk, backend=self.options.linear_solver).solve(r[solve_at])
         lam[idx] = C @ nu
-        return lam
+        negative = S & (lam < -threshold)
+        if not flows or not negative.any():
+            return lam, negative
+        # The components (of the active graph) holding a negative multiplier, through each edge's upper end.
+        bad = np.zeros(len(is_fixed), bool)
+        bad[label[E[negative, 0]]] = True
+        use = S & bad[label[E[:, 0]]]
+        found = flow_multipliers(n, r, E, use, free_group)
+        lam[use] = found.lam[use]
+        return lam, found.release
 
     def _gradient_scale(self, f, x) -> float:
         """The gradient's scale at ``x``, the unit of the multipliers' sign tests: ``max(|f|, |H| |x|)``."""
@@ -408,11 +433,19 @@ class ConstrainedQP:
         stop = ActiveSetStop(opt.max_iter, opt.gap_tol, opt.gap_bound) if opt.gap_tol > 0 and factor else None
         at_gap = None  # the feasible point where the gap met its tolerance
         careful = False
+        # The flow rule (see _edge_multipliers) takes over from the sign rule once the sets churn: in
+        # CHURN_STEPS steps, at least CHURN_FRACTION of the constraints released one step came back at the
+        # next. It needs the certified gap to stop, as its multipliers are exact only to the flow's rounding.
+        flows = False
+        confirming = False  # a fixed point of the flow rule is being confirmed by the sign rule
+        released = np.zeros(len(E), bool)  # the constraints the last step released
+        churned = 0
         why = QPStatus.MAX_ITERATIONS
         it = 0
         for it in range(1, opt.max_iter + 1):
             for _ in range(len(E) + 1):  # resolve conflicting glued values by dropping edges
-                x_new, lam_new, mu_new, conflict = self._step(f, c, E, val, S, R_eq, R_in)
+                x_new, lam_new, mu_new, release, conflict = self._step(f, c, E, val, S, R_eq, R_in,
+                                                                       flows and not careful)
                 if conflict is None:
                     break
                 # Glued values that differ: undo this step's additions there first, then the rest.
@@ -432,7 +465,7 @@ class ConstrainedQP:
                         break
             gscale = self._gradient_scale(f, x)
             cx = cval(x)
-            drop = S & (lam < -opt.tol * gscale)
+            drop = release
             if careful and drop.sum() > 1:
                 # After a cycle: release only the most negative multiplier per step (adding every
                 # violated constraint still), the primal active-set rule, which does not cycle back.
@@ -440,12 +473,22 @@ class ConstrainedQP:
                 drop = np.zeros_like(drop)
                 drop[worst] = True
             S_new = (S & ~drop) | (~S & (cx < -tol_c))
+            back = np.count_nonzero(S_new & ~S & released)
+            if stop is not None and back and back >= CHURN_FRACTION * np.count_nonzero(released):
+                churned += 1
+                flows = not confirming and (flows or churned >= CHURN_STEPS)
+            released = drop & S
             if c.A_in.shape[0]:
                 ax = c.A_in @ x - c.b_in
                 R_new = (R_in & (mu_in >= -opt.tol * gscale)) | (~R_in & (ax > tol_c))
             else:
                 R_new = R_in
             if np.array_equal(S_new, S) and np.array_equal(R_new, R_in):
+                if flows and not careful:
+                    # A fixed point of the flow rule that the certificate did not confirm: the sign rule
+                    # decides from here.
+                    flows, confirming = False, True
+                    continue
                 # A fixed point is optimal only if the general rows hold too: they cannot when the
                 # active simple constraints fix every unknown of a row (the Schur system is singular).
                 converged = c.violation(x) <= 100 * tol_c
@@ -457,7 +500,10 @@ class ConstrainedQP:
                 if careful:
                     why = QPStatus.CYCLED  # cycling even so: the reference backend takes over
                     break
-                careful = True
+                if stop is not None and not flows and not confirming:
+                    flows = True  # a cycle of the sign rule: the flow rule first
+                else:
+                    careful = True
                 seen.clear()
             seen.add(key)
             S_prev = S
