@@ -42,8 +42,9 @@ def grid_order_problem(k: int, seed: int):
     return H, f, LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order), rng
 
 
-@pytest.mark.parametrize("seed", range(12))
-def test_random_problems_match_clarabel(seed):
+def random_problem(seed: int, rows: bool = True):
+    """A small random SPD problem with bounds, random order constraints (cycles among them) and, with
+    ``rows``, a few general equalities and inequalities."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(6, 50))
     A = sp.random(n, n, density=0.2, random_state=seed)
@@ -51,17 +52,39 @@ def test_random_problems_match_clarabel(seed):
     f = rng.normal(size=n) * 3
     order = rng.integers(0, n, size=(int(rng.integers(0, 2 * n)), 2))
     order = order[order[:, 0] != order[:, 1]]
+    lo = -rng.random() * np.ones(n)
+    if not rows:
+        return H, f, LinearConstraints(lo=lo, hi=np.ones(n), order=order)
     ne, ni = int(rng.integers(0, 3)), int(rng.integers(0, 4))
-    c = LinearConstraints(lo=-rng.random() * np.ones(n), hi=np.ones(n), order=order,
+    c = LinearConstraints(lo=lo, hi=np.ones(n), order=order,
                           A_eq=sp.csr_matrix(rng.normal(size=(ne, n)) * (rng.random((ne, n)) < 0.3)) if ne else None,
                           b_eq=np.zeros(ne) if ne else None,
                           A_in=sp.csr_matrix(rng.normal(size=(ni, n))) if ni else None,
                           b_in=rng.random(ni) if ni else None)
+    return H, f, c
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_problems_match_clarabel(seed):
+    H, f, c = random_problem(seed)
     ours = ConstrainedQP(H).solve(f[:, None], c)
     ref = reference(H, f, c)
     assert ours.success and ref.success
     assert ours.objective[0] <= ref.objective[0] + 1e-7 * max(1.0, abs(ref.objective[0]))
     assert ours.max_violation <= 1e-9
+    assert c.violation(ours.x[:, 0]) <= 1e-9
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_random_order_problems_need_no_fallback(seed):
+    """Chains of order constraints that join a lower bound to an upper one release the bounds, not the
+    chain: these problems used to cycle (most of them) and end in Clarabel."""
+    H, f, c = random_problem(seed, rows=False)
+    ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c)
+    ref = reference(H, f, c)
+    assert ours.success, ours.message
+    energy = max(1.0, abs(ref.objective[0]))
+    assert ours.objective[0] - ref.objective[0] <= ours.duality_gap[0] * energy + 1e-7 * energy
     assert c.violation(ours.x[:, 0]) <= 1e-9
 
 
@@ -205,9 +228,10 @@ def test_a_column_that_runs_out_of_steps_without_a_fallback_says_so():
 
 
 def test_a_column_that_cycles_in_the_careful_rule_too_is_reported_as_cycled():
-    # This problem's active sets cycle (even releasing one constraint per step): CYCLED, where the status
-    # used to say MAX_ITERATIONS after 12 of 300 steps; with the fallback, Clarabel's answer is polished.
-    H, f, c, _ = grid_order_problem(10, 2)
+    # This problem's active sets cycle (even releasing one constraint per step, and under the flow rule):
+    # CYCLED, where the status once said MAX_ITERATIONS after 12 of 300 steps; with the fallback,
+    # Clarabel's answer is polished.
+    H, f, c = random_problem(160)
     r = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c)
     assert r.status is QPStatus.CYCLED and "cycled" in r.message and r.iterations[0] < 300
     helped = ConstrainedQP(H, ConstrainedQPOptions(workers=1)).solve(f[:, None], c)

@@ -412,6 +412,7 @@ class ConstrainedQP:
         xscale = max(1.0, float(np.abs(val).max(initial=0.0)))
         tol_c = opt.tol * xscale
         R_eq = np.ones(c.A_eq.shape[0], bool)
+        is_bound = np.arange(len(E)) >= len(c.order)  # _edges puts the order constraints first
 
         def cval(x):
             xe = np.concatenate([x, val[n:]])
@@ -448,9 +449,13 @@ class ConstrainedQP:
                                                                        flows and not careful)
                 if conflict is None:
                     break
-                # Glued values that differ: undo this step's additions there first, then the rest.
-                new = conflict & ~S_prev
-                S = S & ~(new if new.any() else conflict)
+                # Glued values that differ: a chain of order constraints joins a bound to another. Release
+                # the bounds there (this step's additions first) and keep the chain; the energy then sets
+                # its values, and a bound they break comes back at the next step. Undoing the step's
+                # additions instead can return to the last sets, a cycle.
+                bounds = conflict & is_bound
+                new = bounds & ~S_prev
+                S = S & ~(new if new.any() else bounds if bounds.any() else conflict)
             if x_new is None:
                 why = QPStatus.NUMERICAL_ERROR  # the glued values kept conflicting
                 break
