@@ -108,22 +108,47 @@ def monotonicity_pairs(V: np.ndarray, T: np.ndarray, u: np.ndarray, b: np.ndarra
         Unique pairs; a vertex whose neighbours all tie with it gets none.
     """
     E = mesh_edges(T) if edges is None else edges
+    return steepest_pairs(V, E, np.asarray(u, dtype=float)[:, None], b)[0]
+
+
+# Handles whose steepest pairs steepest_pairs finds at once: its work arrays hold (2 edges, this many).
+PAIR_COLUMNS = 8
+
+
+def steepest_pairs(V: np.ndarray, E: np.ndarray, U: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
+    """:func:`monotonicity_pairs` for every column of ``U (n, m)`` on the mesh edges ``E (e, 2)``.
+
+    Each vertex off ``b`` pairs with its neighbour of steepest ascent (if the
+    slope is positive) and of steepest descent (if negative), the slope being
+    the difference of ``U`` over the edge's length. Ties go to the edge met
+    last (ascent) or first (descent) in ``E``'s order. Returns ``m`` arrays of
+    unique ``(p_j, 2)`` pairs.
+    """
+    E = np.asarray(E, dtype=np.int64)
     src = np.concatenate([E[:, 0], E[:, 1]])
     dst = np.concatenate([E[:, 1], E[:, 0]])
     keep = np.ones(len(V), bool)
     keep[np.asarray(b, np.int64)] = False
     on = keep[src]
-    src, dst = src[on], dst[on]
-    slope = (u[dst] - u[src]) / np.linalg.norm(V[dst] - V[src], axis=1)
-    order = np.lexsort((slope, src))
-    s_src, s_dst, s_slope = src[order], dst[order], slope[order]
-    starts = np.flatnonzero(np.r_[True, s_src[1:] != s_src[:-1]])
-    ends = np.r_[starts[1:], len(s_src)] - 1
-    up = s_slope[ends] > 0
-    down = s_slope[starts] < 0
-    pairs = np.concatenate([np.stack([s_dst[ends][up], s_src[ends][up]], 1),
-                            np.stack([s_src[starts][down], s_dst[starts][down]], 1)])
-    return unique_rows(pairs)
+    order = np.argsort(src[on], kind="stable")  # the edges of each vertex together, in E's order
+    src, dst = src[on][order], dst[on][order]
+    if not len(src):
+        return [np.zeros((0, 2), np.int64) for _ in range(U.shape[1])]
+    length = np.linalg.norm(V[dst] - V[src], axis=1)
+    starts = np.flatnonzero(np.r_[True, src[1:] != src[:-1]])
+    segment = np.cumsum(np.r_[False, src[1:] != src[:-1]])
+    at = np.arange(len(src))[:, None]
+    out = []
+    for j0 in range(0, U.shape[1], PAIR_COLUMNS):
+        slope = (U[dst, j0:j0 + PAIR_COLUMNS] - U[src, j0:j0 + PAIR_COLUMNS]) / length[:, None]
+        top = np.maximum.reduceat(slope, starts, axis=0)
+        low = np.minimum.reduceat(slope, starts, axis=0)
+        up_at = np.maximum.reduceat(np.where(slope == top[segment], at, -1), starts, axis=0)
+        down_at = np.minimum.reduceat(np.where(slope == low[segment], at, len(src)), starts, axis=0)
+        for k in range(slope.shape[1]):
+            u, d = up_at[top[:, k] > 0, k], down_at[low[:, k] < 0, k]
+            out.append(unique_rows(np.concatenate([np.stack([dst[u], src[u]], 1), np.stack([src[d], dst[d]], 1)])))
+    return out
 
 
 def _column_pieces(P: WeightProblem, pairs: np.ndarray, j: int):
@@ -203,9 +228,10 @@ def repair_extrema(W: np.ndarray, T: np.ndarray, b: np.ndarray, lo: np.ndarray |
     movable = np.ones(n, bool)
     movable[np.asarray(b, dtype=np.int64)] = False
     moved, left = 0, 0
+    check = np.ones(n, bool)  # the vertices whose status can have changed since the last round
     for _ in range(max_rounds):
-        nlo, nhi = neighbor_range(E, W)
-        ok = np.isfinite(nhi) & movable[:, None]
+        nlo, nhi = neighbor_range(E if check.all() else E[check[E[:, 0]] | check[E[:, 1]]], W)
+        ok = np.isfinite(nhi) & (movable & check)[:, None]
         over, under = ok & (W > nhi + tol), ok & (W < nlo - tol)
         bad = over | under
         left = int(bad.sum())
@@ -225,6 +251,13 @@ def repair_extrema(W: np.ndarray, T: np.ndarray, b: np.ndarray, lo: np.ndarray |
             break
         W[rows[can], j[can]] -= d[can]
         W[rows[can], k[can]] += d[can]
+        # Next round: the vertices still bad, and those moved with their neighbours.
+        changed = np.zeros(n, bool)
+        changed[rows[can]] = True
+        check = changed.copy()
+        check[rows] = True
+        check[E[changed[E[:, 0]], 1]] = True
+        check[E[changed[E[:, 1]], 0]] = True
         moved += int(can.sum())
     return W, {"moved": moved, "largest_move": float(np.abs(W - W0).max(initial=0.0)), "left": left}
 
@@ -324,7 +357,7 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
         check_fixed_rows_sum_to_one(constraints)
     U = harmonic_representative(V, T, P.b, P.bc)
     E = mesh_edges(T)
-    pieces = [_column_pieces(P, monotonicity_pairs(V, T, U[:, j], P.b, edges=E), j) for j in range(P.m)]
+    pieces = [_column_pieces(P, pairs, j) for j, pairs in enumerate(steepest_pairs(V, E, U, P.b))]
     counts = [len(p[2]) for p in pieces]
     cons = column_constraints(P, constraints, lo=np.stack([p[0] for p in pieces], 1),
                               hi=np.stack([p[1] for p in pieces], 1), order=[p[2] for p in pieces])
