@@ -58,21 +58,24 @@ def test_flow_finds_nonnegative_multipliers_exactly_where_they_exist(seed):
         assert out.deficit > 1e-6 * np.abs(r).sum()
 
 
-@pytest.mark.parametrize("seed", range(40))
-def test_released_edges_admit_a_descent_that_keeps_the_rest_glued(seed):
+def test_released_edges_admit_a_descent_that_keeps_the_rest_glued():
     """Releasing the cut must free a direction that lowers the energy while every other active edge holds."""
     n = 14
-    E, r, _ = random_graph(seed, n)
-    out = flow_multipliers(n, r, E, np.ones(len(E), bool))
-    if not out.release.any():
-        pytest.skip("multipliers exist here: nothing to release")
-    # min r'd  s.t.  d_u = d_v on kept edges, d_u >= d_v on released ones, fixed nodes at 0, |d| <= 1.
-    C = incidence(n, E)
-    kept = ~out.release
-    res = linprog(r, A_eq=C[kept].toarray(), b_eq=np.zeros(kept.sum()),
-                  A_ub=-C[out.release].toarray(), b_ub=np.zeros(out.release.sum()),
-                  bounds=(-1, 1), method="highs")
-    assert res.status == 0 and res.fun < -1e-9
+    released = 0
+    for seed in range(40):
+        E, r, _ = random_graph(seed, n)
+        out = flow_multipliers(n, r, E, np.ones(len(E), bool))
+        if not out.release.any():
+            continue  # multipliers exist: nothing to release (the test above checks that they do)
+        released += 1
+        # min r'd  s.t.  d_u = d_v on kept edges, d_u >= d_v on released ones, fixed nodes at 0, |d| <= 1.
+        C = incidence(n, E)
+        kept = ~out.release
+        res = linprog(r, A_eq=C[kept].toarray(), b_eq=np.zeros(kept.sum()),
+                      A_ub=-C[out.release].toarray(), b_ub=np.zeros(out.release.sum()),
+                      bounds=(-1, 1), method="highs")
+        assert res.status == 0 and res.fun < -1e-9, seed
+    assert released >= 30  # random gradients: most have no non-negative multipliers
 
 
 def test_only_the_edges_given_are_used():
