@@ -208,6 +208,18 @@ class ConstrainedQPOptions:
 
 
 @dataclass(frozen=True)
+class _Step:
+    """One step's solution ``x``, its multipliers, the edges to release, ``H @ x`` and the gradient's scale."""
+
+    x: np.ndarray
+    lam: np.ndarray
+    mu_in: np.ndarray
+    release: np.ndarray
+    Hx: np.ndarray
+    gscale: float
+
+
+@dataclass(frozen=True)
 class _Column:
     x: np.ndarray
     iterations: int
@@ -310,14 +322,14 @@ class ConstrainedQP:
     def _step(self, f, c: LinearConstraints, E, val, S, R_eq, R_in_act, flows: bool):
         """Solve the subproblem of active sets ``S`` (edges) and ``R_in_act`` (rows).
 
-        Returns ``(x, lam, mu_in, release, conflict)``: ``release`` is the
-        edges to release (see :meth:`_edge_multipliers`; ``flows`` chooses
-        the rule) and ``conflict`` a bool mask over edges to drop (not None
-        only when the active edges glue fixed values that differ).
+        Returns ``(step, conflict)``: a :class:`_Step` (``release`` the edges
+        to release, see :meth:`_edge_multipliers`; ``flows`` chooses the
+        rule), or None with ``conflict``, a bool mask over the edges whose
+        components glue fixed values that differ.
         """
         group, xf, label, is_fixed, conflict = self._aggregate(E, val, S)
         if conflict is not None:
-            return None, None, None, None, conflict
+            return None, conflict
         # The rows of the unknowns in free groups, and their upper triangle where no group is merged (Z is
         # the identity then; CHOLMOD reads the upper triangle only).
         g = int(group.max(initial=-1)) + 1
@@ -347,13 +359,14 @@ class ConstrainedQP:
                 y = y - Y @ mu
         x = xf.copy()
         x[idx] = y[col]
-        r = self.H @ x + f + (A_act.T @ mu if A_act.shape[0] else 0.0)
+        Hx = self.H @ x
+        gscale = self._gradient_scale(f, x)
+        r = Hx + f + (A_act.T @ mu if A_act.shape[0] else 0.0)
         free_group = np.where(is_fixed[label[:self.n]], -1, label[:self.n])
-        lam, release = self._edge_multipliers(r, E, S, label, is_fixed, free_group,
-                                              self.options.tol * self._gradient_scale(f, x), flows)
+        lam, release = self._edge_multipliers(r, E, S, label, is_fixed, free_group, self.options.tol * gscale, flows)
         mu_in = np.zeros(c.A_in.shape[0])
         mu_in[np.flatnonzero(R_in_act)] = mu[int(R_eq.sum()):]
-        return x, lam, mu_in, release, None
+        return _Step(x, lam, mu_in, release, Hx, gscale), None
 
     def _edge_multipliers(self, r, E, S, label, is_fixed, free_group, threshold: float, flows: bool):
         """Multipliers of the active edges ``S`` with ``C_S' lambda = r``, and the edges to release.
@@ -445,8 +458,7 @@ class ConstrainedQP:
         it = 0
         for it in range(1, opt.max_iter + 1):
             for _ in range(len(E) + 1):  # resolve conflicting glued values by dropping edges
-                x_new, lam_new, mu_new, release, conflict = self._step(f, c, E, val, S, R_eq, R_in,
-                                                                       flows and not careful)
+                step, conflict = self._step(f, c, E, val, S, R_eq, R_in, flows and not careful)
                 if conflict is None:
                     break
                 # Glued values that differ: a chain of order constraints joins a bound to another. Release
@@ -456,19 +468,18 @@ class ConstrainedQP:
                 bounds = conflict & is_bound
                 new = bounds & ~S_prev
                 S = S & ~(new if new.any() else bounds if bounds.any() else conflict)
-            if x_new is None:
+            if step is None:
                 why = QPStatus.NUMERICAL_ERROR  # the glued values kept conflicting
                 break
-            x, lam, mu_in = x_new, lam_new, mu_new
+            x, lam, mu_in, release, gscale = step.x, step.lam, step.mu_in, step.release, step.gscale
             nfac += 2
             if stop is not None:
                 point = self._feasible_point(x, c, tol_c)
                 if point is not None:
-                    partial, r, energy = self._gap_terms(f, c, x, point, E, val, S, lam, mu_in)
+                    partial, r, energy = self._gap_terms(f, c, x, point, E, val, S, lam, mu_in, step.Hx)
                     if stop.gap_met(it, partial, r, max(abs(energy + offset), np.finfo(float).tiny), factor.solve):
                         at_gap = point
                         break
-            gscale = self._gradient_scale(f, x)
             cx = cval(x)
             drop = release
             if careful and drop.sum() > 1:
@@ -543,10 +554,13 @@ class ConstrainedQP:
         return _Column(ref.x[:, 0], total, nfac + ref.factorizations, ref.success, float(ref.kkt_residual[0]), True,
                        gap=float(ref.duality_gap[0]), status=ref.status)
 
-    def _lagrangian_gradient(self, f, c, x, E, S, lam, mu_in):
-        """``H x + f`` plus the active edges' and rows' multipliers' terms: (gradient, equality multipliers)."""
+    def _lagrangian_gradient(self, f, c, x, E, S, lam, mu_in, Hx=None):
+        """``H x + f`` plus the active edges' and rows' multipliers' terms: (gradient, equality multipliers).
+
+        ``Hx``: ``H @ x`` where the caller has it.
+        """
         n = self.n
-        r = self.H @ x + f
+        r = (self.H @ x if Hx is None else Hx) + f
         if c.A_in.shape[0]:
             r = r + c.A_in.T @ mu_in
         idx = np.flatnonzero(S)
@@ -581,7 +595,7 @@ class ConstrainedQP:
         partial, r, energy = self._gap_terms(f, c, x, np.clip(x, c.lo, c.hi), E, val, S, lam, mu_in)
         return max(partial + 0.5 * float(r @ factor.solve(r)), 0.0) / max(abs(energy + offset), np.finfo(float).tiny)
 
-    def _gap_terms(self, f, c, x, point, E, val, S, lam, mu_in):
+    def _gap_terms(self, f, c, x, point, E, val, S, lam, mu_in, Hx=None):
         """``(partial, r, p(point))``: the gap of the feasible ``point`` is ``partial + 1/2 r' H^-1 r``.
 
         Each active edge ``(u, d)`` is the constraint ``x_d - x_u <= 0`` with
@@ -598,7 +612,8 @@ class ConstrainedQP:
         n = self.n
         lam = np.where(S, np.maximum(lam, 0.0), 0.0)
         mu_in = np.maximum(mu_in, 0.0)
-        r, mu_eq = self._lagrangian_gradient(f, c, x, E, S, lam, mu_in)
+        Hx = self.H @ x if Hx is None else Hx
+        r, mu_eq = self._lagrangian_gradient(f, c, x, E, S, lam, mu_in, Hx)
         xe = np.concatenate([x, val[n:]])
         terms = float(lam @ (xe[E[:, 1]] - xe[E[:, 0]]))
         if c.A_in.shape[0]:
@@ -606,7 +621,7 @@ class ConstrainedQP:
         if c.A_eq.shape[0]:
             terms += float(mu_eq @ (c.A_eq @ x - c.b_eq))
         energy = float(0.5 * point @ (self.H @ point) + f @ point)
-        primal = float(0.5 * x @ (self.H @ x) + f @ x)
+        primal = float(0.5 * x @ Hx + f @ x)
         return energy - primal - terms, r, energy
 
     @staticmethod
