@@ -88,6 +88,23 @@ def test_random_order_problems_need_no_fallback(seed):
     assert c.violation(ours.x[:, 0]) <= 1e-9
 
 
+@pytest.mark.parametrize("seed", [34, 65, 92])
+def test_columns_that_leave_the_flow_rule_still_end_certified(seed, monkeypatch):
+    """Problems (with general rows) whose columns take the flow rule and then hand back to the sign rule:
+    the answer is still our own, feasible, at Clarabel's energy."""
+    rules = []
+    step = ConstrainedQP._step
+    monkeypatch.setattr(ConstrainedQP, "_step", lambda self, *a: rules.append(a[-1]) or step(self, *a))
+    H, f, c = random_problem(seed)
+    ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c)
+    ref = reference(H, f, c)
+    used = "".join("F" if flows else "s" for flows in rules)
+    assert "Fs" in used, used
+    assert ours.success, ours.message
+    assert c.violation(ours.x[:, 0]) <= 1e-9
+    assert abs(ours.objective[0] - ref.objective[0]) <= 1e-7 * max(1.0, abs(ref.objective[0]))
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2, 5])  # seeds whose problems PDAS solves without cycling
 def test_gap_stop_is_feasible_and_certified(seed):
     """The certified-gap stop: a feasible point (order exact) whose energy is within the gap of Clarabel's."""
