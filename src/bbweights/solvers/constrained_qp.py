@@ -336,11 +336,17 @@ class ConstrainedQP:
         singletons = g == np.count_nonzero(group >= 0)
         idx, H_FF = self._blocks.take(group >= 0, upper=singletons)
         col = group[idx]
-        Z = sp.csr_matrix((np.ones(len(idx)), (np.arange(len(idx)), col)), shape=(len(idx), g))
-        Hr = H_FF if singletons else sp.triu(Z.T @ H_FF @ Z, format="csr")
+        if singletons:
+            Hr = H_FF
+        else:
+            # Z'HZ's upper triangle in one pass: each entry of the block goes to its groups' entry.
+            B = H_FF.tocoo()
+            gi, gj = col[B.row], col[B.col]
+            up = gi <= gj
+            Hr = sp.csr_matrix((B.data[up], (gi[up], gj[up])), shape=(g, g))
         nz = np.flatnonzero(xf)
         grad_fixed = f[idx] if nz.size == 0 else f[idx] + (self.H[nz].T @ xf[nz])[idx]
-        fr = Z.T @ grad_fixed
+        fr = np.bincount(col, weights=grad_fixed, minlength=g)
         A_act = sp.vstack([c.A_eq[R_eq], c.A_in[R_in_act]], format="csr")
         b_act = np.concatenate([c.b_eq[R_eq], c.b_in[R_in_act]])
         y = np.zeros(g)
@@ -351,6 +357,7 @@ class ConstrainedQP:
             fac = factorize(Hr, backend=self.options.linear_solver, mode="supernodal", upper=True)
             y = fac.solve(-fr)
             if A_act.shape[0]:
+                Z = sp.csr_matrix((np.ones(len(idx)), (np.arange(len(idx)), col)), shape=(len(idx), g))
                 Ar = (A_act[:, idx] @ Z).toarray()
                 br = b_act - A_act @ xf
                 Y = fac.solve(Ar.T)
@@ -615,7 +622,8 @@ class ConstrainedQP:
         Hx = self.H @ x if Hx is None else Hx
         r, mu_eq = self._lagrangian_gradient(f, c, x, E, S, lam, mu_in, Hx)
         xe = np.concatenate([x, val[n:]])
-        terms = float(lam @ (xe[E[:, 1]] - xe[E[:, 0]]))
+        at = np.flatnonzero(S)  # the only edges with a multiplier
+        terms = float(lam[at] @ (xe[E[at, 1]] - xe[E[at, 0]]))
         if c.A_in.shape[0]:
             terms += float(mu_in @ (c.A_in @ x - c.b_in))
         if c.A_eq.shape[0]:
