@@ -330,20 +330,21 @@ class ConstrainedQP:
         group, xf, label, is_fixed, conflict = self._aggregate(E, val, S)
         if conflict is not None:
             return None, conflict
-        # The rows of the unknowns in free groups, and their upper triangle where no group is merged (Z is
-        # the identity then; CHOLMOD reads the upper triangle only).
+        # The system's upper triangle (all that CHOLMOD reads). Where no group is merged (Z the identity),
+        # the free rows' block of H; else Z'HZ in one pass over the free rows of H, each entry going to its
+        # groups' entry (entries of fixed columns have group -1 and drop out).
         g = int(group.max(initial=-1)) + 1
-        singletons = g == np.count_nonzero(group >= 0)
-        idx, H_FF = self._blocks.take(group >= 0, upper=singletons)
-        col = group[idx]
-        if singletons:
-            Hr = H_FF
+        free = group >= 0
+        if g == np.count_nonzero(free):
+            idx, Hr = self._blocks.take(free, upper=True)
         else:
-            # Z'HZ's upper triangle in one pass: each entry of the block goes to its groups' entry.
-            B = H_FF.tocoo()
-            gi, gj = col[B.row], col[B.col]
-            up = gi <= gj
-            Hr = sp.csr_matrix((B.data[up], (gi[up], gj[up])), shape=(g, g))
+            idx = np.flatnonzero(free)
+            rows = self.H[idx]
+            gi = np.repeat(group[idx], np.diff(rows.indptr))
+            gj = group[rows.indices]
+            up = gj >= gi
+            Hr = sp.csr_matrix((rows.data[up], (gi[up], gj[up])), shape=(g, g))
+        col = group[idx]
         nz = np.flatnonzero(xf)
         grad_fixed = f[idx] if nz.size == 0 else f[idx] + (self.H[nz].T @ xf[nz])[idx]
         fr = np.bincount(col, weights=grad_fixed, minlength=g)
