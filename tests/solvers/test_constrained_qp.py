@@ -33,12 +33,15 @@ def grid_laplacian_problem(k: int, seed: int):
     return H, f, rng
 
 
-def grid_order_problem(k: int, seed: int):
-    """``grid_laplacian_problem`` with ``0 <= x <= 1`` and each grid row non-decreasing to the right."""
+def grid_order_problem(k: int, seed: int, columns_too: bool = False):
+    """``grid_laplacian_problem`` with ``0 <= x <= 1`` and each grid row non-decreasing to the right
+    (with ``columns_too``, each grid column upwards as well: order constraints with cycles)."""
     H, f, rng = grid_laplacian_problem(k, seed)
     n = k * k
     idx = np.arange(n).reshape(k, k)
     order = np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1)  # x[i, j+1] >= x[i, j]
+    if columns_too:
+        order = np.concatenate([order, np.stack([idx[1:, :].ravel(), idx[:-1, :].ravel()], 1)])
     return H, f, LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order), rng
 
 
@@ -158,12 +161,7 @@ def test_two_way_order_on_a_grid_matches_clarabel(seed, monkeypatch):
     flows = module.flow_multipliers
     monkeypatch.setattr(module, "flow_multipliers", lambda *a, **kw: calls.append(1) or flows(*a, **kw))
     k = 12
-    H, f, _ = grid_laplacian_problem(k, seed)
-    n = k * k
-    idx = np.arange(n).reshape(k, k)
-    order = np.concatenate([np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1),
-                            np.stack([idx[1:, :].ravel(), idx[:-1, :].ravel()], 1)])
-    c = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order)
+    H, f, c, _ = grid_order_problem(k, seed, columns_too=True)
     ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c)
     ref = reference(H, f, c)
     assert ours.success and not ours.fallbacks.any()

@@ -87,8 +87,7 @@ def harmonic_representative(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.
     return U
 
 
-def monotonicity_pairs(V: np.ndarray, T: np.ndarray, u: np.ndarray, b: np.ndarray,
-                       edges: np.ndarray | None = None) -> np.ndarray:
+def monotonicity_pairs(V: np.ndarray, T: np.ndarray, u: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(p, 2) vertex pairs ``(a, c)`` meaning ``w_a >= w_c``: each vertex's steepest way up and down in ``u``.
 
     Parameters
@@ -99,16 +98,13 @@ def monotonicity_pairs(V: np.ndarray, T: np.ndarray, u: np.ndarray, b: np.ndarra
         The representative of one handle.
     b : (k,) int
         Handle vertices (no constraint starts at them).
-    edges : (e, 2) int or None
-        ``mesh_edges(T)``, where the caller has them (one per mesh, not per handle).
 
     Returns
     -------
     (p, 2) int
         Unique pairs; a vertex whose neighbours all tie with it gets none.
     """
-    E = mesh_edges(T) if edges is None else edges
-    return steepest_pairs(V, E, np.asarray(u, dtype=float)[:, None], b)[0]
+    return steepest_pairs(V, mesh_edges(T), np.asarray(u, dtype=float)[:, None], b)[0]
 
 
 # Handles whose steepest pairs steepest_pairs finds at once: its work arrays hold (2 edges, this many).

@@ -370,13 +370,12 @@ class ConstrainedQP:
         Hx = self.H @ x
         gscale = self._gradient_scale(f, x)
         r = Hx + f + (A_act.T @ mu if A_act.shape[0] else 0.0)
-        free_group = np.where(is_fixed[label[:self.n]], -1, label[:self.n])
-        lam, release = self._edge_multipliers(r, E, S, label, is_fixed, free_group, self.options.tol * gscale, flows)
+        lam, release = self._edge_multipliers(r, E, S, label, is_fixed, self.options.tol * gscale, flows)
         mu_in = np.zeros(c.A_in.shape[0])
         mu_in[np.flatnonzero(R_in_act)] = mu[int(R_eq.sum()):]
         return _Step(x, lam, mu_in, release, Hx, gscale), None
 
-    def _edge_multipliers(self, r, E, S, label, is_fixed, free_group, threshold: float, flows: bool):
+    def _edge_multipliers(self, r, E, S, label, is_fixed, threshold: float, flows: bool):
         """Multipliers of the active edges ``S`` with ``C_S' lambda = r``, and the edges to release.
 
         First the minimum-norm solution (a graph-Laplacian system). Without
@@ -418,6 +417,7 @@ class ConstrainedQP:
         bad = np.zeros(len(is_fixed), bool)
         bad[label[E[negative, 0]]] = True
         use = S & bad[label[E[:, 0]]]
+        free_group = np.where(is_fixed[label[:n]], -1, label[:n])  # the groups that touch no fixed value
         found = flow_multipliers(n, r, E, use, free_group)
         lam[use] = found.lam[use]
         return lam, found.release

@@ -137,7 +137,7 @@ def _route(k: int, ua: np.ndarray, ub: np.ndarray, shrink: np.ndarray, supply: n
     """
     from scipy.sparse.csgraph import breadth_first_order, maximum_flow
 
-    ground, source, sink = k, k + 1, k + 2
+    source, sink = k + 1, k + 2  # node k is the ground
     total = float(np.abs(supply).sum())
     if total == 0.0:
         return np.zeros(len(ua)), 0.0, None
