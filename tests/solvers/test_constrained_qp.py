@@ -1,6 +1,8 @@
 """Our active-set solver for bounds, order constraints and general rows, against Clarabel."""
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -97,7 +99,9 @@ def test_columns_that_leave_the_flow_rule_still_end_certified(seed, monkeypatch)
     the answer is still our own, feasible, at Clarabel's energy."""
     rules = []
     step = ConstrainedQP._step
-    monkeypatch.setattr(ConstrainedQP, "_step", lambda self, *a: rules.append(a[-1]) or step(self, *a))
+    signature = inspect.signature(step)
+    monkeypatch.setattr(ConstrainedQP, "_step", lambda self, *a: rules.append(
+        signature.bind(self, *a).arguments["flows"]) or step(self, *a))
     H, f, c = random_problem(seed)
     ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c)
     ref = reference(H, f, c)
@@ -172,6 +176,89 @@ def test_two_way_order_on_a_grid_matches_clarabel(seed, monkeypatch):
     assert ours.objective[0] - ref.objective[0] >= -1e-7 * energy
     if seed in (0, 3):  # these churn under the sign rule
         assert calls
+
+
+def active_sets(seed: int):
+    """A grid problem of two-way order constraints, the solver's edges and a random conflict-free active set
+    of them: order edges (gluing free groups, several unknowns each) and a few lower bounds (gluing fixed
+    ones)."""
+    H, f, c, rng = grid_order_problem(9, seed, columns_too=True)
+    qp = ConstrainedQP(H, ConstrainedQPOptions(workers=1))
+    qp._full_factor()  # the steps' systems in H's order
+    E, val = qp._edges(c)
+    n, p = qp.n, len(c.order)
+    S = np.zeros(len(E), bool)
+    S[:p] = rng.random(p) < 0.6
+    S[p:p + n] = rng.random(n) < 0.05  # lower bounds; upper ones stay inactive, so nothing conflicts
+    return qp, H, f, c, E, val, S, rng
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_step_solves_the_glued_system(seed):
+    """A step's iterate is the minimizer over the glued values (Z'HZ y = -Z'(H x_fixed + f)), solved
+    densely here; its multipliers are the minimum-norm solution of C_S' lambda = r (least squares)."""
+    qp, H, f, c, E, val, S, rng = active_sets(seed)
+    n = qp.n
+    step, conflict = qp._step(f, c, E, val, S, np.ones(0, bool), np.zeros(0, bool), False,
+                              qp._multiplier_order(E))
+    assert conflict is None
+    # The oracle's groups: components of the active graph over the unknowns and one node per fixed value.
+    from scipy.sparse.csgraph import connected_components
+
+    Es = E[S]
+    G = sp.csr_matrix((np.ones(len(Es)), (Es[:, 0], Es[:, 1])), shape=(len(val), len(val)))
+    _, label = connected_components(G, directed=False)
+    fixed_value = {label[k]: val[k] for k in range(n, len(val)) if np.any(Es == k)}
+    comps = np.unique(label[:n])
+    free = [g for g in comps if g not in fixed_value]
+    assert any(np.count_nonzero(label[:n] == g) > 1 for g in free)  # some groups are merged
+    Z = np.stack([(label[:n] == g).astype(float) for g in free], 1)
+    xf = np.array([fixed_value.get(label[i], 0.0) for i in range(n)])
+    Hd = H.toarray()
+    y = np.linalg.solve(Z.T @ Hd @ Z, -Z.T @ (Hd @ xf + f))
+    np.testing.assert_allclose(step.x, xf + Z @ y, rtol=0, atol=1e-10 * np.abs(xf + Z @ y).max())
+    # Multipliers: C_S has +1 at an edge's upper end and -1 at its lower end, unknowns only.
+    C = np.zeros((len(Es), n))
+    rows = np.arange(len(Es))
+    for end, sign in ((0, 1.0), (1, -1.0)):
+        keep = Es[:, end] < n
+        C[rows[keep], Es[keep, end]] = sign
+    r = H @ step.x + f
+    lam = np.linalg.lstsq(C.T, r, rcond=None)[0]
+    scale = np.abs(r).max()
+    np.testing.assert_allclose(step.lam[S], lam, rtol=0, atol=1e-9 * scale)
+    assert np.all(step.lam[~S] == 0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_multipliers_of_any_active_graph_are_minimum_norm(seed):
+    """The multipliers of random active sets against least squares, for a right-hand side they can balance
+    exactly (one pinned unknown per free component needs no equation of its own then)."""
+    qp, H, f, c, E, val, S, rng = active_sets(seed)
+    n = qp.n
+    _, _, label, is_fixed, conflict = qp._aggregate(E, val, S)
+    assert conflict is None
+    Es = E[S]
+    C = np.zeros((len(Es), n))
+    rows = np.arange(len(Es))
+    for end, sign in ((0, 1.0), (1, -1.0)):
+        keep = Es[:, end] < n
+        C[rows[keep], Es[keep, end]] = sign
+    r = C.T @ rng.normal(size=len(Es))
+    lam, release = qp._edge_multipliers(r, E, S, label, is_fixed, 1e-12, False, qp._multiplier_order(E))
+    np.testing.assert_allclose(lam[S], np.linalg.lstsq(C.T, r, rcond=None)[0], rtol=0, atol=1e-10)
+    np.testing.assert_array_equal(release, S & (lam < -1e-12))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_superlu_backend_orders_its_own_systems(seed):
+    """With SuperLU (no CHOLMOD order to reuse) the steps order each system themselves: same answers."""
+    H, f, c = random_problem(seed)
+    lu = ConstrainedQP(H, ConstrainedQPOptions(linear_solver="superlu", workers=1)).solve(f[:, None], c)
+    ref = reference(H, f, c)
+    assert lu.success
+    assert lu.objective[0] <= ref.objective[0] + 1e-7 * max(1.0, abs(ref.objective[0]))
+    assert c.violation(lu.x[:, 0]) <= 1e-9
 
 
 def test_glued_entries_are_exactly_equal():

@@ -17,10 +17,13 @@ Why this works fast: active order constraints (``x[u] = x[v]``) and bounds
 A primal-dual active-set (PDAS) step is then an unconstrained problem in the
 group values, ``Z' H Z y = -Z'(H x_fixed + f)`` (``Z`` the 0/1 aggregation
 matrix), assembled from the free groups' rows alone
-(:class:`~.principal_blocks.PrincipalBlocks`) and factored by CHOLMOD; the
-few active general rows enter through their Schur complement. The order and
-bound multipliers solve ``C_S' lambda = r`` on the active graph; first its
-minimum-norm solution, ``(C_S' C_S) nu = r`` and ``lambda = C_S nu``.
+(:class:`~.principal_blocks.PrincipalBlocks`) in ``H``'s fill-reducing order,
+each merged group in the place of its last member, and factored by CHOLMOD
+in that order; the few active general rows enter through their Schur
+complement. The order and bound multipliers solve ``C_S' lambda = r`` on the
+active graph; first its minimum-norm solution, ``(C_S' C_S) nu = r`` and
+``lambda = C_S nu``, factored in one fill-reducing order of the column's
+whole constraint graph.
 
 Stopping tests, in this order at every step:
 
@@ -260,13 +263,14 @@ class ConstrainedQP:
                              "ConstrainedQPOptions")
         self._absH = abs(self.H)
         self._H_factor = None  # H's factorization, for the duality gap (made once)
-        self._blocks = PrincipalBlocks(self.H, None)  # the steps' systems are taken from it
+        self._blocks = PrincipalBlocks(self.H, None)  # the steps' systems, in H's order once it is factored
 
     def _full_factor(self):
         """H's factorization (made once), or False where H does not factor (no gap is certified then)."""
         if self._H_factor is None:
             try:
-                self._H_factor = factorize(self.H, backend=self.options.linear_solver)
+                self._H_factor = factorize(self.H, backend=self.options.linear_solver, refine=0)
+                self._blocks = PrincipalBlocks(self.H, self._H_factor.rank())
             except SolverError:
                 self._H_factor = False
         return self._H_factor
@@ -284,6 +288,23 @@ class ConstrainedQP:
         val = np.concatenate([np.zeros(n), np.where(np.isfinite(c.lo), c.lo, 0.0),
                               np.where(np.isfinite(c.hi), c.hi, 0.0)])
         return E, val
+
+    def _multiplier_order(self, E) -> np.ndarray:
+        """The unknowns ``(n,)`` in a fill-reducing order of the column's whole constraint graph (edges ``E``).
+
+        Every step's multiplier system (:meth:`_edge_multipliers`) is a
+        principal block of the Laplacian of a subgraph (the active edges); in
+        this order it fills no more than the whole graph's Laplacian does, so
+        the steps factor it without ordering it anew. The order is CHOLMOD's
+        (AMD) of that Laplacian plus the identity, made once per column.
+        """
+        n = self.n
+        both = E[(E[:, 0] < n) & (E[:, 1] < n)]
+        G = sp.csr_matrix((np.ones(len(both)), (both[:, 0], both[:, 1])), shape=(n, n))
+        G = G + G.T
+        A = sp.diags(np.asarray(G.sum(axis=1)).ravel() + 1.0) - G
+        perm = factorize(A, backend=self.options.linear_solver, refine=0, mode="simplicial").permutation()
+        return np.arange(n) if perm is None else perm  # None: SuperLU, which orders each system itself
 
     def _aggregate(self, E, val, S):
         """Glue the unknowns along the active edges ``S``.
@@ -319,7 +340,7 @@ class ConstrainedQP:
         group[~fixed_var] = np.unique(lab[~fixed_var], return_inverse=True)[1]
         return group, xf, label, is_fixed, None
 
-    def _step(self, f, c: LinearConstraints, E, val, S, R_eq, R_in_act, flows: bool):
+    def _step(self, f, c: LinearConstraints, E, val, S, R_eq, R_in_act, flows: bool, order: np.ndarray):
         """Solve the subproblem of active sets ``S`` (edges) and ``R_in_act`` (rows).
 
         Returns ``(step, conflict)``: a :class:`_Step` (``release`` the edges
@@ -330,21 +351,32 @@ class ConstrainedQP:
         group, xf, label, is_fixed, conflict = self._aggregate(E, val, S)
         if conflict is not None:
             return None, conflict
-        # The system's upper triangle (all that CHOLMOD reads). Where no group is merged (Z the identity),
-        # the free rows' block of H; else Z'HZ in one pass over the free rows of H, each entry going to its
-        # groups' entry (entries of fixed columns have group -1 and drop out).
+        # The system's upper triangle (all that CHOLMOD reads), its rows in H's fill-reducing order (the
+        # rank of H's factorization), so that CHOLMOD need not order it. Where no group is merged (Z the
+        # identity), the free rows' block of H. Else Z'HZ in one pass over the free rows of H, each entry
+        # going to its groups' entry (entries of fixed columns have group -1 and drop out), each group in
+        # the place of its last member in that order: a merged group's row is denser, and eliminated late
+        # it fills little.
         g = int(group.max(initial=-1)) + 1
         free = group >= 0
+        rank = self._blocks.rank
         if g == np.count_nonzero(free):
             idx, Hr = self._blocks.take(free, upper=True)
+            col = np.arange(g)
         else:
             idx = np.flatnonzero(free)
+            pos = np.arange(g)
+            if rank is not None:
+                last = np.zeros(g, dtype=np.int64)
+                np.maximum.at(last, group[idx], rank[idx])
+                pos[np.argsort(last)] = np.arange(g)
+            col = pos[group[idx]]
             rows = self.H[idx]
-            gi = np.repeat(group[idx], np.diff(rows.indptr))
+            gi = np.repeat(col, np.diff(rows.indptr))
             gj = group[rows.indices]
+            gj = np.where(gj >= 0, pos[gj], -1)
             up = gj >= gi
             Hr = sp.csr_matrix((rows.data[up], (gi[up], gj[up])), shape=(g, g))
-        col = group[idx]
         nz = np.flatnonzero(xf)
         grad_fixed = f[idx] if nz.size == 0 else f[idx] + (self.H[nz].T @ xf[nz])[idx]
         fr = np.bincount(col, weights=grad_fixed, minlength=g)
@@ -353,9 +385,8 @@ class ConstrainedQP:
         y = np.zeros(g)
         mu = np.zeros(A_act.shape[0])
         if g:
-            # Ordered afresh: the merged groups' rows are denser, and in the full matrix's order such
-            # blocks filled 2.5 to 3 times as much (the bunny's monotonic weights: 78 against 31 ms a step).
-            fac = factorize(Hr, backend=self.options.linear_solver, mode="supernodal", upper=True)
+            fac = factorize(Hr, backend=self.options.linear_solver, mode="supernodal", upper=True,
+                            natural_order=rank is not None, postordered=g == len(idx))
             y = fac.solve(-fr)
             if A_act.shape[0]:
                 Z = sp.csr_matrix((np.ones(len(idx)), (np.arange(len(idx)), col)), shape=(len(idx), g))
@@ -370,12 +401,12 @@ class ConstrainedQP:
         Hx = self.H @ x
         gscale = self._gradient_scale(f, x)
         r = Hx + f + (A_act.T @ mu if A_act.shape[0] else 0.0)
-        lam, release = self._edge_multipliers(r, E, S, label, is_fixed, self.options.tol * gscale, flows)
+        lam, release = self._edge_multipliers(r, E, S, label, is_fixed, self.options.tol * gscale, flows, order)
         mu_in = np.zeros(c.A_in.shape[0])
         mu_in[np.flatnonzero(R_in_act)] = mu[int(R_eq.sum()):]
         return _Step(x, lam, mu_in, release, Hx, gscale), None
 
-    def _edge_multipliers(self, r, E, S, label, is_fixed, threshold: float, flows: bool):
+    def _edge_multipliers(self, r, E, S, label, is_fixed, threshold: float, flows: bool, order: np.ndarray):
         """Multipliers of the active edges ``S`` with ``C_S' lambda = r``, and the edges to release.
 
         First the minimum-norm solution (a graph-Laplacian system). Without
@@ -390,26 +421,34 @@ class ConstrainedQP:
         idx = np.flatnonzero(S)
         if not len(idx):
             return lam, np.zeros(len(E), bool)
-        Es = E[idx]
-        # C_S: +1 at the upper end, -1 at the lower end, variables only.
-        rows = np.concatenate([np.arange(len(Es)), np.arange(len(Es))])
-        cols = np.concatenate([Es[:, 0], Es[:, 1]])
-        vals = np.concatenate([np.ones(len(Es)), -np.ones(len(Es))])
-        keep = cols < n
-        C = sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(len(Es), n))
-        L = (C.T @ C).tocsr()
-        involved = np.flatnonzero(np.diff(L.indptr) > 0)
+        up, down = E[idx, 0], E[idx, 1]
+        # C_S' C_S over the unknowns: each active edge adds 1 to its unknown ends' diagonal and -1 between two
+        # unknown ends (an end at a fixed node is grounded).
+        degree = np.bincount(up[up < n], minlength=n) + np.bincount(down[down < n], minlength=n)
+        involved = np.flatnonzero(degree)
         # Pin one unknown in every component of the active graph that holds no fixed value.
         comp = label[involved]
         free = ~is_fixed[comp]
         _, first = np.unique(comp[free], return_index=True)
-        pinned = involved[free][first]
-        solve_at = np.setdiff1d(involved, pinned, assume_unique=True)
-        nu = np.zeros(n)
-        if len(solve_at):
-            Lk = L[solve_at][:, solve_at]
-            nu[solve_at] = factorize(Lk, backend=self.options.linear_solver).solve(r[solve_at])
-        lam[idx] = C @ nu
+        solve = degree > 0
+        solve[involved[free][first]] = False
+        # The unknowns solved for, in the column's order (_multiplier_order), and each one's row.
+        at = order[solve[order]]
+        row = np.full(n + 1, -1, dtype=np.int64)  # row[n]: fixed nodes, never a row
+        row[at] = np.arange(len(at))
+        ru, rd = row[np.minimum(up, n)], row[np.minimum(down, n)]
+        pair = (ru >= 0) & (rd >= 0)
+        k = len(at)
+        nu = np.zeros(n + 1)  # nu[n] = 0 for every fixed node
+        if k:
+            a, b = ru[pair], rd[pair]
+            diag = np.arange(k)
+            upper = sp.csr_matrix((np.concatenate([-np.ones(len(a)), degree[at].astype(float)]),
+                                   (np.concatenate([np.minimum(a, b), diag]),
+                                    np.concatenate([np.maximum(a, b), diag]))), shape=(k, k))
+            nu[at] = factorize(upper, backend=self.options.linear_solver, natural_order=True, postordered=True,
+                               mode="simplicial", upper=True, refine=0).solve(r[at])
+        lam[idx] = nu[np.minimum(up, n)] - nu[np.minimum(down, n)]
         negative = S & (lam < -threshold)
         if not flows or not negative.any():
             return lam, negative
@@ -430,6 +469,7 @@ class ConstrainedQP:
     def _column(self, f: np.ndarray, c: LinearConstraints, x0: np.ndarray | None, offset: float = 0.0) -> _Column:
         n, opt = self.n, self.options
         E, val = self._edges(c)
+        order = self._multiplier_order(E)
         xscale = max(1.0, float(np.abs(val).max(initial=0.0)))
         tol_c = opt.tol * xscale
         R_eq = np.ones(c.A_eq.shape[0], bool)
@@ -466,7 +506,7 @@ class ConstrainedQP:
         it = 0
         for it in range(1, opt.max_iter + 1):
             for _ in range(len(E) + 1):  # resolve conflicting glued values by dropping edges
-                step, conflict = self._step(f, c, E, val, S, R_eq, R_in, flows and not careful)
+                step, conflict = self._step(f, c, E, val, S, R_eq, R_in, flows and not careful, order)
                 if conflict is None:
                     break
                 # Glued values that differ: a chain of order constraints joins a bound to another. Release
@@ -553,7 +593,7 @@ class ConstrainedQP:
         # Polish: one more active-set pass from the reference point makes the active constraints exact.
         polished = ConstrainedQP(self.H, ConstrainedQPOptions(max_iter=opt.max_iter, tol=opt.tol, fallback=None,
                                                               linear_solver=opt.linear_solver))
-        polished._H_factor = self._H_factor
+        polished._H_factor, polished._blocks = self._H_factor, self._blocks
         p = polished._column(f, c, ref.x[:, 0], offset)
         total = it + p.iterations + ref.total_iterations
         if p.converged:
