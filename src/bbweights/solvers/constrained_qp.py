@@ -353,30 +353,26 @@ class ConstrainedQP:
             return None, conflict
         # The system's upper triangle (all that CHOLMOD reads), its rows in H's fill-reducing order (the
         # rank of H's factorization), so that CHOLMOD need not order it. Where no group is merged (Z the
-        # identity), the free rows' block of H. Else Z'HZ in one pass over the free rows of H, each entry
-        # going to its groups' entry (entries of fixed columns have group -1 and drop out), each group in
-        # the place of its last member in that order: a merged group's row is denser, and eliminated late
-        # it fills little.
+        # identity), the free rows' block of H. Else Z'HZ from that block's upper triangle, each entry going
+        # to its groups' entry (twice where it joins two members of one group: the lower triangle's twin),
+        # each group in the place of its last member in that order: a merged group's row is denser, and
+        # eliminated late it fills little.
         g = int(group.max(initial=-1)) + 1
         free = group >= 0
-        rank = self._blocks.rank
-        if g == np.count_nonzero(free):
-            idx, Hr = self._blocks.take(free, upper=True)
-            col = np.arange(g)
-        else:
-            idx = np.flatnonzero(free)
+        idx, Hr = self._blocks.take(free, upper=True)
+        col = np.arange(g)
+        if g < len(idx):
+            rank = self._blocks.rank
             pos = np.arange(g)
             if rank is not None:
                 last = np.zeros(g, dtype=np.int64)
                 np.maximum.at(last, group[idx], rank[idx])
                 pos[np.argsort(last)] = np.arange(g)
             col = pos[group[idx]]
-            rows = self.H[idx]
-            gi = np.repeat(col, np.diff(rows.indptr))
-            gj = group[rows.indices]
-            gj = np.where(gj >= 0, pos[gj], -1)
-            up = gj >= gi
-            Hr = sp.csr_matrix((rows.data[up], (gi[up], gj[up])), shape=(g, g))
+            member = np.repeat(np.arange(len(idx)), np.diff(Hr.indptr))
+            gi, gj = col[member], col[Hr.indices]
+            data = np.where((gi == gj) & (member != Hr.indices), 2.0 * Hr.data, Hr.data)
+            Hr = sp.csr_matrix((data, (np.minimum(gi, gj), np.maximum(gi, gj))), shape=(g, g))
         nz = np.flatnonzero(xf)
         grad_fixed = f[idx] if nz.size == 0 else f[idx] + (self.H[nz].T @ xf[nz])[idx]
         fr = np.bincount(col, weights=grad_fixed, minlength=g)
@@ -386,7 +382,7 @@ class ConstrainedQP:
         mu = np.zeros(A_act.shape[0])
         if g:
             fac = factorize(Hr, backend=self.options.linear_solver, mode="supernodal", upper=True,
-                            natural_order=rank is not None, postordered=g == len(idx))
+                            natural_order=self._blocks.rank is not None, postordered=g == len(idx))
             y = fac.solve(-fr)
             if A_act.shape[0]:
                 Z = sp.csr_matrix((np.ones(len(idx)), (np.arange(len(idx)), col)), shape=(len(idx), g))
