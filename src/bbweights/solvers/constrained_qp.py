@@ -376,15 +376,17 @@ class ConstrainedQP:
         nz = np.flatnonzero(xf)
         grad_fixed = f[idx] if nz.size == 0 else f[idx] + (self.H[nz].T @ xf[nz])[idx]
         fr = np.bincount(col, weights=grad_fixed, minlength=g)
-        A_act = sp.vstack([c.A_eq[R_eq], c.A_in[R_in_act]], format="csr")
-        b_act = np.concatenate([c.b_eq[R_eq], c.b_in[R_in_act]])
+        general = bool(R_eq.any() or R_in_act.any())  # active general rows
+        if general:
+            A_act = sp.vstack([c.A_eq[R_eq], c.A_in[R_in_act]], format="csr")
+            b_act = np.concatenate([c.b_eq[R_eq], c.b_in[R_in_act]])
         y = np.zeros(g)
-        mu = np.zeros(A_act.shape[0])
+        mu = np.zeros(int(R_eq.sum() + R_in_act.sum()))
         if g:
             fac = factorize(Hr, backend=self.options.linear_solver, mode="supernodal", upper=True,
                             natural_order=self._blocks.rank is not None, postordered=g == len(idx))
             y = fac.solve(-fr)
-            if A_act.shape[0]:
+            if general:
                 Z = sp.csr_matrix((np.ones(len(idx)), (np.arange(len(idx)), col)), shape=(len(idx), g))
                 Ar = (A_act[:, idx] @ Z).toarray()
                 br = b_act - A_act @ xf
@@ -396,7 +398,7 @@ class ConstrainedQP:
         x[idx] = y[col]
         Hx = self.H @ x
         gscale = self._gradient_scale(f, x)
-        r = Hx + f + (A_act.T @ mu if A_act.shape[0] else 0.0)
+        r = Hx + f + (A_act.T @ mu if general else 0.0)
         lam, release = self._edge_multipliers(r, E, S, label, is_fixed, self.options.tol * gscale, flows, order)
         mu_in = np.zeros(c.A_in.shape[0])
         mu_in[np.flatnonzero(R_in_act)] = mu[int(R_eq.sum()):]

@@ -166,8 +166,9 @@ def _route(k: int, ua: np.ndarray, ub: np.ndarray, shrink: np.ndarray, supply: n
     flow = result.flow.tocsr()
     # The net flow along each edge; where the reverse edge exists too, a backward flow is its own.
     net_flow = np.asarray(flow[ua, ub]).ravel().astype(float)
-    pair = np.unique(ua * (k + 3) + ub)
-    reverse = np.isin(ub * (k + 3) + ua, pair)
+    pair = np.sort(ua * (k + 3) + ub)
+    query = ub * (k + 3) + ua
+    reverse = pair[np.minimum(np.searchsorted(pair, query), len(pair) - 1)] == query
     change = np.where(net_flow > 0, net_flow, np.where(reverse, 0.0, net_flow)) / scale
     short_units = int(units[units > 0].sum()) - int(result.flow_value)
     if not cut or short_units <= 4 * np.sqrt(k) + 4:
