@@ -25,6 +25,26 @@ def test_map_columns_gives_every_column_what_a_serial_run_gives():
         np.testing.assert_array_equal(forked[j], serial[j])
 
 
+def test_a_probe_keeps_short_work_here_and_forks_long_work():
+    """With ``probe`` the first columns run here for PROBE_SECONDS; the rest are forked only where, at
+    their mean time, they would take FORK_MIN_SECONDS or more (the task returns the pid that ran it)."""
+    import time
+
+    from bbweights.solvers import parallel
+
+    here = os.getpid()
+    quick = dict(map_columns(lambda j: os.getpid(), range(6), workers=2, probe=True))
+    assert sorted(quick) == list(range(6)) and set(quick.values()) == {here}
+
+    def slow(j):
+        time.sleep(parallel.FORK_MIN_SECONDS / 2)
+        return os.getpid()
+
+    long = dict(map_columns(slow, range(6), workers=2, probe=True))
+    assert sorted(long) == list(range(6))
+    assert long[0] == here and set(long.values()) - {here}  # the first here, some of the rest forked
+
+
 def test_column_workers():
     assert column_workers(None, 20, MIN_PARALLEL_WORK) == 1                  # too little work to fork
     assert column_workers(None, 20, 10 * MIN_PARALLEL_WORK) == min(os.cpu_count() or 1, 20)

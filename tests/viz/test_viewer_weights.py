@@ -92,8 +92,11 @@ def test_a_job_computes_in_a_spawned_process_what_this_one_would(square):
 
 def test_a_job_never_forks_this_process(character, monkeypatch):
     """The demo character's bbw solve forks column workers here; in a job, only its own child forks."""
+    import bbweights.solvers.parallel as parallel
+
     mesh, rig = character
     want = compute_weights(mesh, rig, method="bbw").weights
+    monkeypatch.setattr(parallel, "PROBE_MAX_SECONDS", 0.0)  # fork at once, however small the solve
     forks = _Forks(monkeypatch)
     try:  # the same computation here: the solver forks (and fails, or falls back to one process)
         compute_weights(mesh, rig, method="bbw")
@@ -177,8 +180,11 @@ def test_method_weights_in_the_background_call_back_and_keep_them(square, monkey
 
 def test_method_weights_on_a_threaded_process_compute_in_a_job(character, monkeypatch):
     """With another thread running, even the foreground computation goes to a spawned process."""
+    import bbweights.solvers.parallel as parallel
+
     mesh, rig = character
     want = compute_weights(mesh, rig, method="bbw").weights
+    monkeypatch.setattr(parallel, "PROBE_MAX_SECONDS", 0.0)  # fork at once, however small the solve
     forks = _Forks(monkeypatch)
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)

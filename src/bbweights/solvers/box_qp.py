@@ -58,7 +58,7 @@ from .factorization import SIMPLICIAL_MAX_ROW_NNZ, factorize, predicted_factor
 from .ordering import nested_dissection
 from .principal_blocks import PrincipalBlocks
 from .symmetric import symmetric_from_upper
-from .parallel import ColumnSteps, column_workers, map_columns
+from .parallel import ColumnSteps, column_workers, map_columns, should_probe
 from .active_set import ActiveSetStop, Stop
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective, total_gap
 
@@ -228,13 +228,16 @@ class BoxQP:
         self._laplacian_blocks = None  # PrincipalBlocks of L in its nested-dissection order
         self._on_step = None  # callable(step, free entries) while a column is solved (solve's progress)
         self._prediction = False  # predicted_factor of H, made on first use (False: not yet)
+        self._factor_seconds = 0.0  # how long H's factorization took (a measure of a column's work)
 
     def _full_factor(self):
         """The factorization of ``H`` (made once), and with it the free blocks' order (``_blocks``)."""
         if self._factor is None:
             # The order of the memory plan's analysis, where it made one (METIS's: 6 s at a million 2-D rows).
             order = self._prediction.order if self._prediction else None
+            t0 = time.perf_counter()
             self._factor = factorize(self.H, backend=self.options.linear_solver, order=order)
+            self._factor_seconds = time.perf_counter() - t0
             # Free blocks are factored in this order, not ordered anew.
             self._blocks = PrincipalBlocks(self.H, self._factor.rank())
         return self._factor
@@ -458,11 +461,12 @@ class BoxQP:
             fell = True
         return x, iters, nfac, reason, gap, fell, cg
 
-    def _columns(self, F, LO, HI, X0, offsets, workers, steps, report):
+    def _columns(self, F, LO, HI, X0, offsets, workers, steps, report, probe=False):
         """Yield ``(j, column result)`` for every column, in ``workers`` processes.
 
         Each step of a column is recorded in ``steps`` (:class:`~.parallel.ColumnSteps`); ``report()``
-        tells the caller's progress about them, every ``STEP_REPORT_SECONDS``.
+        tells the caller's progress about them, every ``STEP_REPORT_SECONDS``. With ``probe`` the first
+        column tells whether forking pays (:func:`~.parallel.map_columns`).
         """
         # The duality gap's factor, computed once for all workers. The Laplacian's order is left to the
         # workers that need it: each makes its own, side by side, and none where no block takes CG.
@@ -486,7 +490,7 @@ class BoxQP:
                 return self._column(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j])
             finally:
                 self._on_step = None
-        yield from map_columns(task, order, workers, tick=report, every=STEP_REPORT_SECONDS)
+        yield from map_columns(task, order, workers, tick=report, every=STEP_REPORT_SECONDS, probe=probe)
 
     # ---------------------------------------------------------------- memory
     def memory_needed(self, m: int, workers: int) -> int | None:
@@ -629,6 +633,11 @@ class BoxQP:
             say(0, m, f"columns solved: none yet ({note})")
         nfac = int(self._factor is None)  # H's, for the start and the gaps
         X0 = self.unconstrained(F2) if x0 is None else np.asarray(x0, dtype=float).reshape(self.n, m)
+        # Where the work may be too small to pay for forking, the first column is solved here and tells.
+        probe = should_probe(self.options.workers, workers, 0.0)
+        if probe:
+            self._full_factor()
+            probe = should_probe(self.options.workers, workers, self._factor_seconds * m)
         offsets = np.broadcast_to(np.asarray(offset, dtype=float), (m,))
         gaps = np.full(m, np.inf)
         X = np.empty_like(F2)
@@ -639,13 +648,15 @@ class BoxQP:
         reasons = [Stop.MAX_ITERATIONS] * m
         done = 0
         steps = ColumnSteps(m, shared=workers > 1)
-        say(0, m, f"columns solved: starting, in {workers} process{'es' if workers > 1 else ''}")
+        say(0, m, "columns solved: starting, " + (f"here, then in up to {workers} processes" if probe else
+                                                    f"in {workers} process{'es' if workers > 1 else ''}"))
 
         def report():
             message = steps.message()
             if message:
                 say(done, m, f"columns solved: {message}")
-        for j, (x, it, nf, reason, gap, fell, cg) in self._columns(F2, LO, HI, X0, offsets, workers, steps, report):
+        for j, (x, it, nf, reason, gap, fell, cg) in self._columns(F2, LO, HI, X0, offsets, workers, steps, report,
+                                                                   probe):
             X[:, j] = x
             iters[j], gaps[j], ok[j], fallbacks[j], cg_iters[j] = it, gap, reason.converged, fell, cg
             reasons[j] = reason

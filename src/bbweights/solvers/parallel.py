@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable, Iterator, TypeVar
@@ -25,6 +26,15 @@ R = TypeVar("R")
 # Below this much work (matrix non-zeros times columns) forking costs more than it gains: measured, it
 # already pays for woody-sized 2-D problems (3.6 s -> 1.8 s on two cores) and for the demo's 0.2 s one.
 MIN_PARALLEL_WORK = 100_000
+# Forking and the workers' first steps cost about 0.1 s on a 2-core machine and two processes halve the
+# rest at best, so a solve whose number of processes is chosen automatically forks only where its columns
+# would take at least FORK_MIN_SECONDS on one core (woody's 8 bone columns: 0.14 s of work took 0.20 s in
+# two processes; its 23 cage columns, 0.33 s, took 0.27 s). Where the whole matrix's factorization time times the columns is below
+# PROBE_MAX_SECONDS, the first columns are solved here for PROBE_SECONDS and tell (see map_columns'
+# probe); above it the columns are forked at once.
+FORK_MIN_SECONDS = 0.2
+PROBE_MAX_SECONDS = 0.1
+PROBE_SECONDS = 0.05
 
 def can_fork() -> bool:
     """Whether worker processes can be forked here (they inherit the solver instead of a pickled copy)."""
@@ -41,6 +51,16 @@ def column_workers(requested: int | None, m: int, work: int) -> int:
     if requested is not None:
         return max(1, min(int(requested), m))
     return min(os.cpu_count() or 1, m) if work > MIN_PARALLEL_WORK else 1
+
+
+def should_probe(requested: int | None, workers: int, predicted_seconds: float) -> bool:
+    """Whether :func:`map_columns` should solve the first column here before forking (its ``probe``).
+
+    Only where the number of processes was chosen automatically (``requested`` None) as more than one,
+    and the predicted work, ``predicted_seconds`` (e.g. the whole matrix's factorization time times the
+    columns), is below :data:`PROBE_MAX_SECONDS`: small enough that forking may not pay.
+    """
+    return requested is None and workers > 1 and predicted_seconds < PROBE_MAX_SECONDS
 
 
 def one_blas_thread():
@@ -177,7 +197,8 @@ class ColumnExecutor:
 
 
 def map_columns(task: Callable[[int], R], order: Iterable[int], workers: int,
-                tick: Callable[[], None] | None = None, every: float = 1.0) -> Iterator[tuple[int, R]]:
+                tick: Callable[[], None] | None = None, every: float = 1.0,
+                probe: bool = False) -> Iterator[tuple[int, R]]:
     """Yield ``(j, task(j))`` for every ``j`` in ``order``, as they finish.
 
     Parameters
@@ -196,6 +217,11 @@ def map_columns(task: Callable[[int], R], order: Iterable[int], workers: int,
         called when the columns run here (``task`` reports for itself then).
     every : float
         Seconds between ticks.
+    probe : bool
+        Solve columns here for :data:`PROBE_SECONDS` first (at least one),
+        then fork the rest only where, at the mean time of those, they would
+        take at least :data:`FORK_MIN_SECONDS` on one core; else solve them
+        here too.
 
     Raises
     ------
@@ -203,6 +229,14 @@ def map_columns(task: Callable[[int], R], order: Iterable[int], workers: int,
         A worker process died (killed, e.g. by the kernel for lack of memory).
     """
     order = list(order)
+    if probe:
+        t0, done = time.perf_counter(), 0
+        while order and (done == 0 or time.perf_counter() - t0 < PROBE_SECONDS):
+            j = order.pop(0)
+            yield j, task(j)
+            done += 1
+        if (time.perf_counter() - t0) / done * len(order) < FORK_MIN_SECONDS:
+            workers = 1
     if workers <= 1 or len(order) <= 1 or not can_fork():
         for j in order:
             yield j, task(j)
