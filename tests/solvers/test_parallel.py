@@ -45,6 +45,17 @@ def test_a_probe_keeps_short_work_here_and_forks_long_work():
     assert long[0] == here and set(long.values()) - {here}  # the first here, some of the rest forked
 
 
+def test_only_small_automatic_solves_probe():
+    from bbweights.solvers.parallel import PROBE_MAX_FLOPS, should_probe
+
+    small, large = PROBE_MAX_FLOPS / 10, PROBE_MAX_FLOPS * 10
+    assert should_probe(None, 2, small)
+    assert not should_probe(None, 2, large)      # surely long enough: forked at once
+    assert not should_probe(2, 2, small)         # processes asked for: as asked
+    assert not should_probe(None, 1, small)      # one process anyway
+    assert not should_probe(None, 2, None)       # no operation count to tell by
+
+
 def test_column_workers():
     assert column_workers(None, 20, MIN_PARALLEL_WORK) == 1                  # too little work to fork
     assert column_workers(None, 20, 10 * MIN_PARALLEL_WORK) == min(os.cpu_count() or 1, 20)

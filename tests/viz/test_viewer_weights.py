@@ -96,7 +96,7 @@ def test_a_job_never_forks_this_process(character, monkeypatch):
 
     mesh, rig = character
     want = compute_weights(mesh, rig, method="bbw").weights
-    monkeypatch.setattr(parallel, "PROBE_MAX_SECONDS", 0.0)  # fork at once, however small the solve
+    monkeypatch.setattr(parallel, "PROBE_MAX_FLOPS", 0.0)  # fork at once, however small the solve
     forks = _Forks(monkeypatch)
     try:  # the same computation here: the solver forks (and fails, or falls back to one process)
         compute_weights(mesh, rig, method="bbw")
@@ -184,7 +184,7 @@ def test_method_weights_on_a_threaded_process_compute_in_a_job(character, monkey
 
     mesh, rig = character
     want = compute_weights(mesh, rig, method="bbw").weights
-    monkeypatch.setattr(parallel, "PROBE_MAX_SECONDS", 0.0)  # fork at once, however small the solve
+    monkeypatch.setattr(parallel, "PROBE_MAX_FLOPS", 0.0)  # fork at once, however small the solve
     forks = _Forks(monkeypatch)
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)

@@ -228,16 +228,13 @@ class BoxQP:
         self._laplacian_blocks = None  # PrincipalBlocks of L in its nested-dissection order
         self._on_step = None  # callable(step, free entries) while a column is solved (solve's progress)
         self._prediction = False  # predicted_factor of H, made on first use (False: not yet)
-        self._factor_seconds = 0.0  # how long H's factorization took (a measure of a column's work)
 
     def _full_factor(self):
         """The factorization of ``H`` (made once), and with it the free blocks' order (``_blocks``)."""
         if self._factor is None:
             # The order of the memory plan's analysis, where it made one (METIS's: 6 s at a million 2-D rows).
             order = self._prediction.order if self._prediction else None
-            t0 = time.perf_counter()
             self._factor = factorize(self.H, backend=self.options.linear_solver, order=order)
-            self._factor_seconds = time.perf_counter() - t0
             # Free blocks are factored in this order, not ordered anew.
             self._blocks = PrincipalBlocks(self.H, self._factor.rank())
         return self._factor
@@ -633,11 +630,11 @@ class BoxQP:
             say(0, m, f"columns solved: none yet ({note})")
         nfac = int(self._factor is None)  # H's, for the start and the gaps
         X0 = self.unconstrained(F2) if x0 is None else np.asarray(x0, dtype=float).reshape(self.n, m)
-        # Where the work may be too small to pay for forking, the first column is solved here and tells.
+        # Where the work may be too small to pay for forking, the first columns are solved here and tell.
         probe = should_probe(self.options.workers, workers, 0.0)
         if probe:
-            self._full_factor()
-            probe = should_probe(self.options.workers, workers, self._factor_seconds * m)
+            flops = self._full_factor().flops
+            probe = should_probe(self.options.workers, workers, None if flops is None else flops * m)
         offsets = np.broadcast_to(np.asarray(offset, dtype=float), (m,))
         gaps = np.full(m, np.inf)
         X = np.empty_like(F2)

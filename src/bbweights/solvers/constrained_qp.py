@@ -263,16 +263,13 @@ class ConstrainedQP:
                              "ConstrainedQPOptions")
         self._absH = abs(self.H)
         self._H_factor = None  # H's factorization, for the duality gap (made once)
-        self._factor_seconds = 0.0  # how long it took (a measure of a column's work)
         self._blocks = PrincipalBlocks(self.H, None)  # the steps' systems, in H's order once it is factored
 
     def _full_factor(self):
         """H's factorization (made once), or False where H does not factor (no gap is certified then)."""
         if self._H_factor is None:
             try:
-                t0 = time.perf_counter()
                 self._H_factor = factorize(self.H, backend=self.options.linear_solver, refine=0)
-                self._factor_seconds = time.perf_counter() - t0
                 self._blocks = PrincipalBlocks(self.H, self._H_factor.rank())
             except SolverError:
                 self._H_factor = False
@@ -765,7 +762,8 @@ class ConstrainedQP:
         X0 = None if x0 is None else np.asarray(x0, float).reshape(self.n, m)
         offsets = np.broadcast_to(np.asarray(offset, dtype=float), (m,))
         workers = column_workers(self.options.workers, m, self.H.nnz * m)
-        probe = should_probe(self.options.workers, workers, self._factor_seconds * m)
+        flops = self._H_factor.flops if self._H_factor else None
+        probe = should_probe(self.options.workers, workers, None if flops is None else flops * m)
         done = 0
         for j, col in map_columns(lambda j: self._column(F2[:, j], cons[j], None if X0 is None else X0[:, j],
                                                          float(offsets[j])), range(m), workers, probe=probe):

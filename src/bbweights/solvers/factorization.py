@@ -181,6 +181,15 @@ class Factorization:
             self._diagonal = self.A.diagonal()
         return symmetric_product(self.A, X, self._diagonal)
 
+    @property
+    def flops(self) -> float | None:
+        """CHOLMOD's count of the factorization's floating-point operations, or None where it is not told.
+
+        Told where CHOLMOD is called directly (:class:`.cholmod.Factor`); None
+        through cvxopt's interface and for SuperLU.
+        """
+        return self._cholmod.flops if isinstance(self._cholmod, direct.Factor) else None
+
     def permutation(self) -> np.ndarray | None:
         """The fill-reducing order of the rows, ``(n,)`` int, or None for SuperLU.
 

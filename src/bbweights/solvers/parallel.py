@@ -29,12 +29,14 @@ MIN_PARALLEL_WORK = 100_000
 # Forking and the workers' first steps cost about 0.1 s on a 2-core machine and two processes halve the
 # rest at best, so a solve whose number of processes is chosen automatically forks only where its columns
 # would take at least FORK_MIN_SECONDS on one core (woody's 8 bone columns: 0.14 s of work took 0.20 s in
-# two processes; its 23 cage columns, 0.33 s, took 0.27 s). Where the whole matrix's factorization time times the columns is below
-# PROBE_MAX_SECONDS, the first columns are solved here for PROBE_SECONDS and tell (see map_columns'
-# probe); above it the columns are forked at once.
+# two processes; its 23 cage columns, 0.33 s, took 0.27 s). Where the whole matrix's factorization
+# operations (CHOLMOD's count) times the columns are below PROBE_MAX_FLOPS (woody's cases: 5e7 to 1.5e8;
+# the shared 3-D cases: 2e9 to 1e10), the first columns are solved here for PROBE_SECONDS and tell (see
+# map_columns' probe); above it the columns are forked at once.
 FORK_MIN_SECONDS = 0.2
-PROBE_MAX_SECONDS = 0.1
+PROBE_MAX_FLOPS = 5e8
 PROBE_SECONDS = 0.05
+
 
 def can_fork() -> bool:
     """Whether worker processes can be forked here (they inherit the solver instead of a pickled copy)."""
@@ -53,14 +55,14 @@ def column_workers(requested: int | None, m: int, work: int) -> int:
     return min(os.cpu_count() or 1, m) if work > MIN_PARALLEL_WORK else 1
 
 
-def should_probe(requested: int | None, workers: int, predicted_seconds: float) -> bool:
-    """Whether :func:`map_columns` should solve the first column here before forking (its ``probe``).
+def should_probe(requested: int | None, workers: int, work_flops: float | None) -> bool:
+    """Whether :func:`map_columns` should solve columns here before forking (its ``probe``).
 
     Only where the number of processes was chosen automatically (``requested`` None) as more than one,
-    and the predicted work, ``predicted_seconds`` (e.g. the whole matrix's factorization time times the
-    columns), is below :data:`PROBE_MAX_SECONDS`: small enough that forking may not pay.
+    and the predicted work, ``work_flops`` (the whole matrix's factorization operations times the
+    columns; None where unknown), is below :data:`PROBE_MAX_FLOPS`: small enough that forking may not pay.
     """
-    return requested is None and workers > 1 and predicted_seconds < PROBE_MAX_SECONDS
+    return requested is None and workers > 1 and work_flops is not None and work_flops < PROBE_MAX_FLOPS
 
 
 def one_blas_thread():
