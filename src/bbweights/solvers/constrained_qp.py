@@ -269,6 +269,7 @@ class ConstrainedQP:
         """H's factorization (made once), or False where H does not factor (no gap is certified then)."""
         if self._H_factor is None:
             try:
+                # Unrefined: its solves only bound the gap, as the box solver's do. Its order is the steps'.
                 self._H_factor = factorize(self.H, backend=self.options.linear_solver, refine=0)
                 self._blocks = PrincipalBlocks(self.H, self._H_factor.rank())
             except SolverError:

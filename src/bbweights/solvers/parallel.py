@@ -231,7 +231,7 @@ def map_columns(task: Callable[[int], R], order: Iterable[int], workers: int,
         A worker process died (killed, e.g. by the kernel for lack of memory).
     """
     order = list(order)
-    if probe:
+    if probe and order:
         t0, done = time.perf_counter(), 0
         while order and (done == 0 or time.perf_counter() - t0 < PROBE_SECONDS):
             j = order.pop(0)
