@@ -69,13 +69,13 @@ def view(mesh, rig_path, weights_path, method, skinning, host, port, domain, res
         raise about_file(exc, mesh)
     except RigError as exc:
         raise about_file(exc, rig_path)
-    rep.done(f"bbw view: serving {mesh} on {viewer.url} (Ctrl-C stops)")
 
     def stop(signum, frame):
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, stop)  # a service manager's stop: as Ctrl-C
-    try:
+    try:  # from the announcement on: a Ctrl-C as soon as the address is out stops as cleanly
+        rep.done(f"bbw view: serving {mesh} on {viewer.url} (Ctrl-C stops)")
         threading.Event().wait()
     except KeyboardInterrupt:
         click.echo("bbw view: stopped", err=True)
