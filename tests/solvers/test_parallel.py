@@ -36,6 +36,14 @@ def test_a_probe_keeps_short_work_here_and_forks_long_work():
     quick = dict(map_columns(lambda j: os.getpid(), range(6), workers=2, probe=True))
     assert sorted(quick) == list(range(6)) and set(quick.values()) == {here}
 
+    def brief(j):  # the probe's time runs out after 3 of them, and the 3 left would take 0.06 s: here
+        time.sleep(parallel.PROBE_SECONDS / 2.5)
+        return os.getpid()
+
+    assert 3 * parallel.PROBE_SECONDS / 2.5 < parallel.FORK_MIN_SECONDS
+    short = dict(map_columns(brief, range(6), workers=2, probe=True))
+    assert sorted(short) == list(range(6)) and set(short.values()) == {here}
+
     def slow(j):
         time.sleep(parallel.FORK_MIN_SECONDS / 2)
         return os.getpid()
