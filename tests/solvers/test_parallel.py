@@ -56,12 +56,13 @@ def test_a_probe_keeps_short_work_here_and_forks_long_work():
 def test_only_small_automatic_solves_probe():
     from bbweights.solvers.parallel import PROBE_MAX_FLOPS, should_probe
 
-    small, large = PROBE_MAX_FLOPS / 10, PROBE_MAX_FLOPS * 10
-    assert should_probe(None, 2, small)
-    assert not should_probe(None, 2, large)      # surely long enough: forked at once
-    assert not should_probe(2, 2, small)         # processes asked for: as asked
-    assert not should_probe(None, 1, small)      # one process anyway
-    assert not should_probe(None, 2, None)       # no operation count to tell by
+    small, large = PROBE_MAX_FLOPS / 100, PROBE_MAX_FLOPS * 10   # a factorization's operations; 10 columns
+    assert should_probe(None, 2, small, 10)
+    assert not should_probe(None, 2, large, 10)  # surely long enough: forked at once
+    assert not should_probe(None, 2, small, 1000)  # many columns of a small matrix: long enough too
+    assert not should_probe(2, 2, small, 10)     # processes asked for: as asked
+    assert not should_probe(None, 1, small, 10)  # one process anyway
+    assert not should_probe(None, 2, None, 10)   # no operation count to tell by
 
 
 def test_column_workers():

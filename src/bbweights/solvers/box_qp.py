@@ -463,7 +463,7 @@ class BoxQP:
 
         Each step of a column is recorded in ``steps`` (:class:`~.parallel.ColumnSteps`); ``report()``
         tells the caller's progress about them, every ``STEP_REPORT_SECONDS``. With ``probe`` the first
-        column tells whether forking pays (:func:`~.parallel.map_columns`).
+        columns tell whether forking pays (:func:`~.parallel.map_columns`).
         """
         # The duality gap's factor, computed once for all workers. The Laplacian's order is left to the
         # workers that need it: each makes its own, side by side, and none where no block takes CG.
@@ -630,11 +630,9 @@ class BoxQP:
             say(0, m, f"columns solved: none yet ({note})")
         nfac = int(self._factor is None)  # H's, for the start and the gaps
         X0 = self.unconstrained(F2) if x0 is None else np.asarray(x0, dtype=float).reshape(self.n, m)
-        # Where the work may be too small to pay for forking, the first columns are solved here and tell.
-        probe = should_probe(self.options.workers, workers, 0.0)
-        if probe:
-            flops = self._full_factor().flops
-            probe = should_probe(self.options.workers, workers, None if flops is None else flops * m)
+        # Where the work may be too small to pay for forking, the first columns are solved here and tell
+        # (H's factorization, which the workers would share, is made here for its operation count).
+        probe = workers > 1 and should_probe(self.options.workers, workers, self._full_factor().flops, m)
         offsets = np.broadcast_to(np.asarray(offset, dtype=float), (m,))
         gaps = np.full(m, np.inf)
         X = np.empty_like(F2)

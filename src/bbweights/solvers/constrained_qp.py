@@ -763,8 +763,7 @@ class ConstrainedQP:
         X0 = None if x0 is None else np.asarray(x0, float).reshape(self.n, m)
         offsets = np.broadcast_to(np.asarray(offset, dtype=float), (m,))
         workers = column_workers(self.options.workers, m, self.H.nnz * m)
-        flops = self._H_factor.flops if self._H_factor else None
-        probe = should_probe(self.options.workers, workers, None if flops is None else flops * m)
+        probe = should_probe(self.options.workers, workers, self._H_factor.flops if self._H_factor else None, m)
         done = 0
         for j, col in map_columns(lambda j: self._column(F2[:, j], cons[j], None if X0 is None else X0[:, j],
                                                          float(offsets[j])), range(m), workers, probe=probe):

@@ -55,14 +55,15 @@ def column_workers(requested: int | None, m: int, work: int) -> int:
     return min(os.cpu_count() or 1, m) if work > MIN_PARALLEL_WORK else 1
 
 
-def should_probe(requested: int | None, workers: int, work_flops: float | None) -> bool:
+def should_probe(requested: int | None, workers: int, factor_flops: float | None, columns: int) -> bool:
     """Whether :func:`map_columns` should solve columns here before forking (its ``probe``).
 
     Only where the number of processes was chosen automatically (``requested`` None) as more than one,
-    and the predicted work, ``work_flops`` (the whole matrix's factorization operations times the
-    columns; None where unknown), is below :data:`PROBE_MAX_FLOPS`: small enough that forking may not pay.
+    and the predicted work, the whole matrix's factorization operations ``factor_flops`` (None where
+    unknown) times the ``columns``, is below :data:`PROBE_MAX_FLOPS`: small enough that forking may not pay.
     """
-    return requested is None and workers > 1 and work_flops is not None and work_flops < PROBE_MAX_FLOPS
+    return (requested is None and workers > 1 and factor_flops is not None
+            and factor_flops * columns < PROBE_MAX_FLOPS)
 
 
 def one_blas_thread():
