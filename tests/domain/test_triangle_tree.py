@@ -213,6 +213,38 @@ def test_fast_winding_number_one_shot_matches_tree():
     np.testing.assert_allclose(fast_winding_number(V, F, X, 3.0), TriangleTree(V, F).winding_number(X, 3.0))
 
 
+
+def test_inside_classifies_as_the_exact_sum_on_faces_next_to_them_and_away():
+    # The fast numbers decide where they are clear; points on a face, next to one or near the threshold
+    # are summed exactly. Every point is classified as the brute-force sum classifies it (that sum checked
+    # against libigl's away from the surface, where the number is not a convention).
+    import igl
+
+    from bbweights.examples import limb_3d
+
+    ex = limb_3d()
+    V, F = ex.vertices, ex.faces
+    rng = np.random.default_rng(3)
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    diag = float(np.linalg.norm(hi - lo))
+    faces = rng.choice(len(F), 40, replace=False)
+    on_face = np.einsum("ij,ijk->ik", rng.dirichlet(np.ones(3), 40), V[F[faces]])
+    normal = np.cross(V[F[faces, 1]] - V[F[faces, 0]], V[F[faces, 2]] - V[F[faces, 0]])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    X = np.vstack([rng.uniform(lo, hi, (400, 3)), on_face,
+                   on_face + 1e-8 * diag * normal, on_face - 1e-8 * diag * normal,
+                   on_face + 1e-3 * diag * normal, on_face - 1e-3 * diag * normal])
+    exact = np.abs(winding_number(V, F, X)) > 0.5
+    away = np.ones(len(X), bool)
+    away[400:440] = False
+    np.testing.assert_array_equal(exact[away], np.abs(igl.winding_number(V, F, X[away])) > 0.5)
+    assert 60 < exact.sum() < len(X) - 60
+    tree = TriangleTree(V, F)
+    np.testing.assert_array_equal(tree.inside(X), exact)
+    # The points on faces are where the single-precision numbers alone would disagree with the exact sum.
+    assert ((np.abs(tree.winding_number(X)) > 0.5) != exact).any()
+    assert tree.inside(np.zeros((0, 3))).shape == (0,)
+
 # -------------------------------------------------------------------------------- closest points
 def test_closest_points_voronoi_regions_of_one_triangle():
     V = np.array([[0.0, 0, 0], [2, 0, 0], [0, 2, 0]])

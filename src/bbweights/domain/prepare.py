@@ -304,11 +304,18 @@ def _surface_domain(V, F, rig, *, switches, samples_per_bone, max_volume, domain
 
 def _unheld_part(tm, rig: Rig | None) -> str | None:
     """Why TetGen's volume ``tm`` cannot be weighted: a separate part of it holds no handle; None if all do."""
-    from ..geometry import connected_parts
+    from ..geometry import connected_parts, mesh_edges, reached_vertices
 
     if rig is None:
         return None
-    count, label = connected_parts(tm.tetrahedra, len(tm.vertices))
+    # Every surface vertex reached from the handles is the usual answer, found without scipy.sparse.csgraph
+    # (reached_vertices says why); the parts are labelled only to name one that holds no handle.
+    E = mesh_edges(tm.tetrahedra)
+    n = len(tm.vertices)
+    A = sp.csr_matrix((np.ones(2 * len(E)), (E.ravel(), E[:, ::-1].ravel())), shape=(n, n))
+    if len(tm.embedded) and reached_vertices(A, tm.embedded)[: tm.n_surface].all():
+        return None
+    count, label = connected_parts(tm.tetrahedra, n)
     if count == 1:
         return None
     lonely = np.setdiff1d(np.unique(label[: tm.n_surface]), label[tm.embedded])

@@ -17,7 +17,6 @@ from ..errors import InputError, MeshError, RigError
 from ..geometry import (boundary_faces, bounding_box_diagonal, close_pairs, enclosed_volume,
                         simplex_signed_volumes)
 from .embed import clip_to_inside, handle_samples
-from .inside import winding_number
 from .tetgen_call import run_tetgen
 from .validate import DEGENERATE_TOLERANCE, check_vertices, check_closed_surface, validate_mesh
 
@@ -342,9 +341,11 @@ def _without_flat(T: np.ndarray, flat: np.ndarray, n: int, switches: str) -> np.
 
 def _handle_points(V: np.ndarray, F: np.ndarray, rig, samples_per_bone: int) -> tuple[np.ndarray, np.ndarray]:
     """The rig's points to embed that lie inside the surface, and the handle columns left with none."""
+    from .triangle_tree import TriangleTree
+
     samples = handle_samples(rig, samples_per_bone)
     X = samples.points
-    inside = np.abs(winding_number(V, F, X)) > 0.5
+    inside = TriangleTree(V, F).inside(X)  # as the exact winding number decides, fast
     # Points at a surface vertex belong to the shape (their winding number is ill-defined).
     inside[close_pairs(X, V, MERGE_TOLERANCE * bounding_box_diagonal(V))[0]] = True
     lost = clip_to_inside(rig, samples, inside, "surface", stacklevel=4)

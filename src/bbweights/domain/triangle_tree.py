@@ -28,7 +28,7 @@ import numpy as np
 
 from .._arrays import index_array, unique_rows
 from ..errors import InputError, MeshError
-from .inside import solid_angles
+from .inside import solid_angles, winding_number as exact_winding_number
 
 # A triangle is degenerate when twice its area is at most this times its longest edge squared (its corners
 # are collinear to rounding). Degenerate triangles add nothing to winding numbers and take part in no
@@ -41,6 +41,11 @@ _DEGENERATE = 1e-12
 _CHUNK = 4096
 _PIECE = 65536
 _ENTRIES = 65536
+# TriangleTree.inside sums exactly the points whose fast winding number lies this close to 0.5 (the
+# expansion's error is a few 1e-3: at most 4.9e-3 on big-buck-bunny's bone samples) or that lie this close to
+# the soup, as a fraction of its diagonal (single precision rounds at about 1e-7 of it).
+INSIDE_RECHECK = 0.05
+SURFACE_RECHECK = 1e-5
 # Rounds of nearest-first leaf searches per query before the remaining leaves are searched together.
 _ROUNDS = 2
 
@@ -687,6 +692,49 @@ class TriangleTree:
             out[base:base + m] = acc
         w[order] = out
         return w
+
+    def inside(self, X: np.ndarray) -> np.ndarray:
+        """Whether each point is inside (``|w| > 0.5``), as the exact winding number decides, fast.
+
+        The fast winding numbers (:meth:`winding_number`, accuracy 2, in single
+        precision: within a few 1e-3 of the exact sum) decide where they are
+        clear. Points they leave within ``INSIDE_RECHECK`` of 0.5, and points
+        within ``SURFACE_RECHECK`` of the diagonal from the soup (where the
+        number jumps, and where a point on a face sits on one side or the
+        other once rounded to single precision), are summed exactly
+        (:func:`~bbweights.domain.inside.winding_number`), so every point is
+        classified as the exact sum classifies it, on a face included.
+
+        Parameters
+        ----------
+        X : (k, 3) float
+            Query points.
+
+        Returns
+        -------
+        inside : (k,) bool
+
+        Raises
+        ------
+        InputError
+            ``X`` not ``(k, 3)`` finite.
+
+        Examples
+        --------
+        >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+        >>> F = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+        >>> TriangleTree(V, F).inside([[0.1, 0.1, 0.1], [2, 2, 2]]).tolist()
+        [True, False]
+        """
+        X = _queries(X)
+        if not len(X):
+            return np.zeros(0, dtype=bool)
+        w = np.abs(self.winding_number(X))
+        near = self.closest_points(X)[0] <= SURFACE_RECHECK * self.diagonal
+        unsure = np.flatnonzero(near | (np.abs(w - 0.5) < INSIDE_RECHECK))
+        if len(unsure):
+            w[unsure] = np.abs(exact_winding_number(self.vertices, self.faces, X[unsure]))
+        return w > 0.5
 
     # -------------------------------------------------------------------------------------- closest points
     def closest_points(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
