@@ -107,3 +107,26 @@ def test_other_methods_are_truncated_and_say_so():
     assert lim.method == "truncated" and np.isnan(lim.energy)
     assert ((lim.weights > 0).sum(axis=1) == 1).all()
     np.testing.assert_array_equal(np.argmax(lim.weights, axis=1), np.argmax(rw.weights, axis=1))
+
+
+def test_inside_vertices_keep_the_columns_their_weights_use():
+    # Domain vertices that serve no mesh vertex (inside the carved volume) keep the columns of their
+    # weights before the limit; every column there (the rule without those weights) lowers the energy by
+    # next to nothing.
+    from bbweights.methods.influences import limit_support
+
+    ex = limb_3d(n_around=16, n_along=24, n_cap=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rw = compute_weights(MeshData(vertices=ex.vertices, triangles=ex.faces), ex.rig, domain="volume",
+                             resolution=2500)
+    lim = limit_influences(rw, 2)
+    inside = np.asarray((sp.csr_matrix(rw.domain.transfer) > 0).sum(axis=0)).ravel() == 0
+    assert inside.sum() > 100
+    W0 = rw.result.weights
+    assert not (lim.domain_weights[inside] > 0)[~(W0[inside] > 0)].any()
+    assert (W0[inside] > 0).sum() < 0.8 * W0[inside].size  # the rule does restrict
+    every = limit_support(rw.domain, rw.conditions, 2, mesh_weights=rw.weights)
+    assert (every.domain_weights[inside] > 0)[~(W0[inside] > 0)].any()  # it uses the other columns there
+    assert every.energy <= lim.energy * (1 + 1e-6)
+    assert lim.energy <= every.energy * (1 + 1e-4)

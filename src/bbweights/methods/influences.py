@@ -9,11 +9,12 @@ energy's optimality. Instead, with ``W`` the weights of a rig on a domain and
 1. each mesh vertex ``i`` keeps the columns ``S_i`` of its ``N`` largest weights
    in ``R W``;
 2. a domain vertex ``k`` may be non-zero only in the columns every mesh
-   vertex it serves keeps: ``A_k = ∩ {S_i : R_ik > 0}`` (all columns for
-   domain vertices that serve none), so that ``(R W')_i`` is zero outside
-   ``S_i`` exactly; handle vertices also keep their boundary values'
-   columns, and a domain vertex left with no column (its mesh vertices
-   disagree) keeps its own ``N`` largest;
+   vertex it serves keeps: ``A_k = ∩ {S_i : R_ik > 0}``, so that
+   ``(R W')_i`` is zero outside ``S_i`` exactly; a domain vertex that serves
+   none (inside the volume) keeps the columns its weights before the limit
+   use (all columns where those are not given); handle vertices also keep
+   their boundary values' columns, and a domain vertex left with no column
+   (its mesh vertices disagree) keeps its own ``N`` largest;
 3. the coupled partition-of-unity problem (:func:`~bbweights.solvers.simplex_qp.solve_simplex_qp`)
    is solved with every entry outside ``A`` held at zero: ``W'`` is the
    minimum of the k-harmonic energy with rows summing to one, ``0 <= W' <= 1``
@@ -176,9 +177,10 @@ def limit_support(domain, conditions, influences: int, *, mesh_weights: np.ndarr
         The weights of the mesh's vertices whose largest entries choose the
         support (default: ``domain_weights`` carried to the mesh).
     domain_weights : (N, s) float or None
-        The weights before the limit on the domain (the re-solve's start and
-        the energies' reference); None: the re-solve starts cold and the
-        energies before the limit are NaN.
+        The weights before the limit on the domain (the re-solve's start, the
+        energies' reference, and the columns of the domain vertices that
+        serve no mesh vertex); None: the re-solve starts cold, those vertices
+        may take every column and the energies before the limit are NaN.
     order : int or None
         The energy's order; None truncates instead (weights no energy describes).
     allowed : (n, s) bool or None
@@ -216,7 +218,11 @@ def limit_support(domain, conditions, influences: int, *, mesh_weights: np.ndarr
     used = (R > 0).astype(np.float64)
     count = np.asarray(used.sum(axis=0)).ravel()
     agree = np.asarray(used.T @ S.astype(np.float64))
-    A = np.where(count[:, None] > 0, agree >= count[:, None] - 0.5, True)
+    # Inside the volume, the columns the weights before the limit use (docs/rebinding.md says why), or
+    # every column where they are not given or use none.
+    inner = np.ones((N, s), bool) if domain_weights is None else np.asarray(domain_weights) > 0
+    inner[~inner.any(axis=1)] = True
+    A = np.where(count[:, None] > 0, agree >= count[:, None] - 0.5, inner)
     conflicts = np.flatnonzero(~A.any(axis=1))
     if len(conflicts):
         base = domain_weights[conflicts] if domain_weights is not None else \
