@@ -703,7 +703,9 @@ class TriangleTree:
         number jumps, and where a point on a face sits on one side or the
         other once rounded to single precision), are summed exactly
         (:func:`~bbweights.domain.inside.winding_number`), so every point is
-        classified as the exact sum classifies it, on a face included.
+        classified as the exact sum classifies it, on a face included. That
+        sum visits every triangle for each such point: meant for points mostly
+        away from the soup (handle samples), not for points in bulk on it.
 
         Parameters
         ----------
