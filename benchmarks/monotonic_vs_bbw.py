@@ -6,7 +6,10 @@ of the raw per-handle solutions and of the normalized weights (a vertex off the 
 its neighbours by more than 1e-9), the total energy, the solver's largest scale-free KKT residual and its
 largest certified relative duality gap (both solvers stop on it, at 5e-7 by default).
 
-    python benchmarks/monotonic_vs_bbw.py [--cases NAME ...]
+Each method's time is the best of ``--repeat`` calls (default 3): the first call in the process also pays
+one-off imports (``scipy.sparse.csgraph``, which the constrained solver uses, about 60 ms).
+
+    python benchmarks/monotonic_vs_bbw.py [--cases NAME ...] [--repeat N]
 """
 from __future__ import annotations
 
@@ -28,7 +31,10 @@ from tests.conftest import case_domain, shared_cases  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="*", default=None)
+    ap.add_argument("--repeat", type=int, default=3, help="calls per method and case; the best time is kept")
     args = ap.parse_args()
+    if args.repeat < 1:
+        sys.exit("--repeat must be at least 1")
     cases = shared_cases()
     if not cases:
         sys.exit("../shared/data/cases.json is absent: nothing to measure")
@@ -41,9 +47,11 @@ def main() -> None:
         P = WeightProblem.build(V, T, cond.b, cond.bc, order=2)
         for label, fn in (("biharmonic", biharmonic_weights), ("bbw", bounded_biharmonic_weights),
                           ("monotonic", monotonic_weights)):
-            t = time.perf_counter()
-            r = fn(V, T, cond.b, cond.bc, problem=P)
-            seconds = time.perf_counter() - t
+            seconds = np.inf
+            for _ in range(args.repeat):
+                t = time.perf_counter()
+                r = fn(V, T, cond.b, cond.bc, problem=P)
+                seconds = min(seconds, time.perf_counter() - t)
             raw = int(spurious_extrema(T, r.raw, cond.b).sum())
             normalized = int(spurious_extrema(T, r.weights, cond.b).sum())
             kkt = f"{np.nanmax(r.solver.kkt_residual):8.1e}" if r.solver else f"{'-':>8s}"

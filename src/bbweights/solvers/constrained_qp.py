@@ -301,10 +301,12 @@ class ConstrainedQP:
         """
         n = self.n
         both = E[(E[:, 0] < n) & (E[:, 1] < n)]
-        G = sp.csr_matrix((np.ones(len(both)), (both[:, 0], both[:, 1])), shape=(n, n))
-        G = G + G.T
-        A = sp.diags(np.asarray(G.sum(axis=1)).ravel() + 1.0) - G
-        perm = factorize(A, backend=self.options.linear_solver, refine=0, mode="simplicial").permutation()
+        # Its upper triangle in one pass (the diagonal any positive value: only the pattern orders it).
+        lo, hi, diag = both.min(axis=1), both.max(axis=1), np.arange(n)
+        A = sp.csr_matrix((np.concatenate([-np.ones(len(both)), np.full(n, len(both) + 1.0)]),
+                           (np.concatenate([lo, diag]), np.concatenate([hi, diag]))), shape=(n, n))
+        perm = factorize(A, backend=self.options.linear_solver, refine=0, mode="simplicial",
+                         upper=True).permutation()
         return np.arange(n) if perm is None else perm  # None: SuperLU, which orders each system itself
 
     def _aggregate(self, E, val, S):
