@@ -351,3 +351,18 @@ def test_messy_bunny_gives_nearly_the_clean_bunnys_weights():
     ref = clean.weights[F.ravel()]
     d = np.abs(W - ref)
     assert d.mean() < 0.015 and np.percentile(d.max(axis=1), 95) < 0.25, (d.mean(), np.percentile(d.max(axis=1), 95))
+
+
+def test_a_surface_too_fine_for_tetgen_is_carved_and_its_intersections_counted(limb):
+    # More surface vertices than half the budget: carved for its size; a copy pushed through the body
+    # makes the soup self-intersect, and the carve's soup stage counts the crossing pairs.
+    V, F = limb.vertices, limb.faces
+    X = np.vstack([V, V + [0.05 * np.ptp(V[:, 0]), 0.0, 0.0]])
+    G = np.vstack([F, F + len(V)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        clean = prepare_domain(MeshData(vertices=V, triangles=F), limb.rig, resolution=len(V))
+        crossed = prepare_domain(MeshData(vertices=X, triangles=G), limb.rig, resolution=len(V))
+    for d in (clean, crossed):
+        assert d.source == "carved" and "would all be volume vertices" in d.report["tetgen_refused"]
+    assert clean.report["self_intersections"] == 0 and crossed.report["self_intersections"] > 100

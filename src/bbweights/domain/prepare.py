@@ -270,7 +270,9 @@ def _surface_domain(V, F, rig, *, switches, samples_per_bone, max_volume, domain
                       conditions=conditions, report={"domain": "surface", **sm.report})
     why = None
     if domain == "auto":
-        why = _unclean(V, F) or _too_fine(F, resolution)
+        # The size first: a surface too fine for TetGen is carved whatever else holds, and the carve's own
+        # soup stage counts its intersections (on a 25,000-vertex character the check costs 0.3 s).
+        why = _too_fine(F, resolution) or _unclean(V, F)
     if domain == "tetgen" or (domain == "auto" and why is None):
         volume = max_volume
         if resolution is not None and volume is None:
