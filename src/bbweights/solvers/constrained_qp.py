@@ -80,6 +80,19 @@ CHURN_FRACTION = 0.25
 CHURN_STEPS = 3
 
 
+def _graph_upper(a: np.ndarray, b: np.ndarray, diagonal: np.ndarray) -> sp.csr_matrix:
+    """The upper triangle (CSR) of the symmetric matrix with ``diagonal`` and -1 per edge ``(a, b)`` (summed).
+
+    A graph's Laplacian (``diagonal`` its degrees) or a matrix of its pattern,
+    as CHOLMOD reads it (:class:`~.factorization.Factorization`'s ``upper``).
+    """
+    k = len(diagonal)
+    d = np.arange(k)
+    return sp.csr_matrix((np.concatenate([-np.ones(len(a)), diagonal]),
+                          (np.concatenate([np.minimum(a, b), d]), np.concatenate([np.maximum(a, b), d]))),
+                         shape=(k, k))
+
+
 @dataclass(frozen=True)
 class LinearConstraints:
     """The constraints of one column (see the module's formula).
@@ -301,10 +314,8 @@ class ConstrainedQP:
         """
         n = self.n
         both = E[(E[:, 0] < n) & (E[:, 1] < n)]
-        # Its upper triangle in one pass (the diagonal any positive value: only the pattern orders it).
-        lo, hi, diag = both.min(axis=1), both.max(axis=1), np.arange(n)
-        A = sp.csr_matrix((np.concatenate([-np.ones(len(both)), np.full(n, len(both) + 1.0)]),
-                           (np.concatenate([lo, diag]), np.concatenate([hi, diag]))), shape=(n, n))
+        # Its pattern is all that orders it: any diagonal that keeps it positive definite.
+        A = _graph_upper(both[:, 0], both[:, 1], np.full(n, len(both) + 1.0))
         perm = factorize(A, backend=self.options.linear_solver, refine=0, mode="simplicial",
                          upper=True).permutation()
         return np.arange(n) if perm is None else perm  # None: SuperLU, which orders each system itself
@@ -442,11 +453,7 @@ class ConstrainedQP:
         k = len(at)
         nu = np.zeros(n + 1)  # nu[n] = 0 for every fixed node
         if k:
-            a, b = ru[pair], rd[pair]
-            diag = np.arange(k)
-            upper = sp.csr_matrix((np.concatenate([-np.ones(len(a)), degree[at].astype(float)]),
-                                   (np.concatenate([np.minimum(a, b), diag]),
-                                    np.concatenate([np.maximum(a, b), diag]))), shape=(k, k))
+            upper = _graph_upper(ru[pair], rd[pair], degree[at].astype(float))
             nu[at] = factorize(upper, backend=self.options.linear_solver, natural_order=True, postordered=True,
                                mode="simplicial", upper=True, refine=0).solve(r[at])
         lam[idx] = nu[np.minimum(up, n)] - nu[np.minimum(down, n)]
