@@ -16,7 +16,7 @@ import numpy as np
 from .domain import Domain, MeshingOptions, meshing_options, prepare_domain
 from .methods import MethodInput, WeightsResult, get_method
 from .methods.constraints import WeightConstraints
-from .methods.problem import renamed_order
+from .methods.problem import WeightProblem, renamed_order
 from .progress import Progress
 from .rig import BoundaryConditions, Rig, boundary_conditions
 
@@ -45,6 +45,12 @@ class RigWeights:
         None: all ``m`` columns were solved.
     solved : Rig or None
         The rig of the solved handles (``rig.subset(columns)``); None when it is ``rig``.
+    problem : WeightProblem or None
+        The k-harmonic problem the method solved (its energy matrix and the
+        handles' constraints on the domain, in the columns of ``solved``),
+        for methods that assemble one; a later solve on the same domain
+        (:func:`~bbweights.methods.influences.limit_influences`) takes it
+        instead of assembling and ordering it again. None for the others.
     """
 
     domain: Domain
@@ -54,6 +60,7 @@ class RigWeights:
     timings: dict = field(default_factory=dict)
     columns: np.ndarray | None = None
     solved: Rig | None = None
+    problem: WeightProblem | None = None
 
     @property
     def solved_rig(self) -> Rig:
@@ -213,7 +220,7 @@ def compute_weights(mesh, rig: Rig | str | Path | None = None, method: str = "bb
     result: WeightsResult = spec.run(inp)
     timings["solve"] = time.perf_counter() - t
     return RigWeights(domain=dom, rig=dom.rig, conditions=conditions, result=result, timings=timings,
-                      columns=columns, solved=solved)
+                      columns=columns, solved=solved, problem=inp.assembled)
 
 
 #: The arguments of :func:`compute_weights` that are about solving, not meshing (``k``: ``order``'s old name).

@@ -13,6 +13,7 @@ import pytest
 import scipy.sparse as sp
 
 from bbweights.domain import triangulate_outline
+from bbweights.errors import InputError
 from bbweights.examples import character_2d, limb_3d
 from bbweights.io import MeshData
 from bbweights.methods import bounded_biharmonic_weights
@@ -130,3 +131,49 @@ def test_inside_vertices_keep_the_columns_their_weights_use():
     assert (every.domain_weights[inside] > 0)[~(W0[inside] > 0)].any()  # it uses the other columns there
     assert every.energy <= lim.energy * (1 + 1e-6)
     assert lim.energy <= every.energy * (1 + 1e-4)
+
+
+def test_the_re_solve_takes_the_weights_problem_and_its_order(monkeypatch):
+    # The weights' problem, and the fill-reducing order of its matrix (METIS's, as for a character-scale
+    # volume, here from 500 rows on), are made once: the re-solve assembles and orders nothing, and
+    # ends where a re-solve that makes its own does.
+    from bbweights.methods.influences import limit_support
+    from bbweights.solvers import ordering
+
+    monkeypatch.setattr(ordering, "NESTED_DISSECTION_MIN_ROWS", 500)
+    ex = limb_3d(n_around=16, n_along=24, n_cap=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rw = compute_weights(MeshData(vertices=ex.vertices, triangles=ex.faces), ex.rig, domain="volume",
+                             resolution=2500)
+    P = rw.problem
+    assert P is not None and P.order == 2 and P.n == len(rw.domain.vertices)
+    np.testing.assert_allclose(P.energy(rw.result.raw), rw.result.energy, rtol=1e-12)  # the energy it minimized
+    order = P.fill_order()
+    assert order is not None and P.fill_order() is order  # made by the weights' solve, and kept
+    assert P.fill_order("superlu") is None
+    builds, orders = [], []
+    real_build, real_nd = WeightProblem.build.__func__, ordering.nested_dissection
+    monkeypatch.setattr(WeightProblem, "build",
+                        classmethod(lambda cls, *a, **k: builds.append(1) or real_build(cls, *a, **k)))
+    monkeypatch.setattr(ordering, "nested_dissection", lambda A: orders.append(1) or real_nd(A))
+    lim = limit_influences(rw, 2)
+    assert builds == [] and orders == []
+    own = limit_support(rw.domain, rw.conditions, 2, domain_weights=rw.result.weights)
+    assert builds == [1] and orders == [1]
+    np.testing.assert_array_equal(lim.weights, own.weights)
+    assert lim.energy == own.energy
+    # A problem that is not this one is refused, as is one for truncated weights.
+    other = WeightProblem.build(rw.domain.vertices, rw.domain.elements, rw.conditions.b, rw.conditions.bc, order=3)
+    with pytest.raises(InputError, match="not the order-2 problem"):
+        limit_support(rw.domain, rw.conditions, 2, domain_weights=rw.result.weights, problem=other)
+    with pytest.raises(InputError, match="no problem is solved"):
+        limit_support(rw.domain, rw.conditions, 2, domain_weights=rw.result.weights, order=None, problem=P)
+
+
+def test_methods_without_a_problem_leave_none():
+    ex = limb_3d(n_around=16, n_along=24, n_cap=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rw = compute_weights(MeshData(vertices=ex.vertices, triangles=ex.faces), ex.rig, method="shepard")
+    assert rw.problem is None

@@ -488,16 +488,18 @@ def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None,
 
     if options is None and P.order >= 3:
         options = ConstrainedQPOptions(tol=1e-13)  # see ConstrainedQPOptions.tol
+    # H ordered once for both solvers (and kept by P for any later solve).
+    order = P.fill_order("cholmod" if options is None else options.linear_solver)
     if box_start:
         from ..solvers.box_qp import BoxQP, BoxQPOptions
 
         box = None if options is None else BoxQPOptions(workers=options.workers, linear_solver=options.linear_solver)
         say = None if progress is None else (lambda done, total, message: progress(0, total, f"bounds alone: {message}"))
-        start = BoxQP(P.H, box, laplacian=P.laplacian).solve(P.F, lo=np.stack([c.lo for c in cons], 1),
-                                                             hi=np.stack([c.hi for c in cons], 1), x0=x0,
-                                                             offset=P.fixed_energy, progress=say)
+        start = BoxQP(P.H, box, laplacian=P.laplacian, order=order).solve(
+            P.F, lo=np.stack([c.lo for c in cons], 1), hi=np.stack([c.hi for c in cons], 1), x0=x0,
+            offset=P.fixed_energy, progress=say)
         x0 = start.x if start.success else x0
-    res = ConstrainedQP(P.H, options).solve(P.F, cons, x0=x0, progress=progress, offset=P.fixed_energy)
+    res = ConstrainedQP(P.H, options, order=order).solve(P.F, cons, x0=x0, progress=progress, offset=P.fixed_energy)
     if res.status is QPStatus.INFEASIBLE:
         families = user.families() if user is not None else ()
         bad = [j for j, c in enumerate(cons) if c.violation(res.x[:, j]) > 1e-6]

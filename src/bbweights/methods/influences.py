@@ -31,6 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
+from .problem import WeightProblem
 from .result import WeightsResult
 
 
@@ -158,13 +159,15 @@ def limit_influences(rw, influences: int = 4, allowed: np.ndarray | None = None,
             raise InputError(f"allowed must have shape {(rw.domain.n_input, rw.rig.n_handles)}, got {allowed.shape}")
         if rw.columns is not None:
             allowed = allowed[:, rw.columns]
+    problem = rw.problem if rw.problem is not None and rw.problem.order == order else None
     return limit_support(rw.domain, rw.conditions, influences, domain_weights=res.weights, order=order, allowed=allowed,
-                         columns=rw.columns, n_columns=rw.rig.n_handles, progress=progress)
+                         columns=rw.columns, n_columns=rw.rig.n_handles, progress=progress, problem=problem)
 
 
 def limit_support(domain, conditions, influences: int, *, mesh_weights: np.ndarray | None = None,
                   domain_weights: np.ndarray | None = None, order: int | None = 2, allowed: np.ndarray | None = None,
-                  columns: np.ndarray | None = None, n_columns: int | None = None, progress=None) -> InfluenceLimit:
+                  columns: np.ndarray | None = None, n_columns: int | None = None, progress=None,
+                  problem: WeightProblem | None = None) -> InfluenceLimit:
     """:func:`limit_influences` on a domain and its conditions, from weights on the domain or on the mesh.
 
     Parameters
@@ -188,13 +191,26 @@ def limit_support(domain, conditions, influences: int, *, mesh_weights: np.ndarr
     columns, n_columns
         The rig's column of each of the ``s`` columns, and how many the rig
         has (the result spreads over them); None: the ``s`` columns are all.
+    progress : callable(done, total, message) or None
+        The solver's progress.
+    problem : WeightProblem or None
+        The problem of ``order`` on this domain with these conditions,
+        assembled already (:attr:`~bbweights.pipeline.RigWeights.problem`):
+        the re-solve takes it, and the fill-reducing order it keeps, instead
+        of making them again. None: assembled here.
 
     Returns
     -------
     InfluenceLimit
+
+    Raises
+    ------
+    InputError
+        ``influences`` not a positive integer; neither ``mesh_weights`` nor
+        ``domain_weights``; a ``problem`` with ``order`` None, or of another
+        order, domain size, handle vertices or values.
     """
     from .bbw import bounded_biharmonic_weights
-    from .problem import WeightProblem
 
     if isinstance(influences, bool) or not isinstance(influences, (int, np.integer)) or influences < 1:
         raise InputError(f"influences must be an integer >= 1, got {influences!r}")
@@ -203,6 +219,12 @@ def limit_support(domain, conditions, influences: int, *, mesh_weights: np.ndarr
     t0 = time.perf_counter()
     n_in = domain.n_input
     N = len(domain.vertices)
+    if problem is not None and order is None:
+        raise InputError("problem: with order=None the weights are truncated and no problem is solved; leave it out")
+    if problem is not None and (problem.order != order or problem.n != N or not np.array_equal(problem.b, conditions.b)
+                                or not np.array_equal(problem.bc, conditions.bc)):
+        raise InputError(f"problem: it is not the order-{order} problem of this domain ({N:,} vertices) and these "
+                         "conditions; leave it out to assemble that one")
     R = sp.csr_matrix(domain.transfer) if domain.transfer is not None else \
         sp.csr_matrix((np.ones(n_in), (np.arange(n_in), np.arange(n_in))), shape=(n_in, N))
     Wr = np.asarray(R @ domain_weights) if mesh_weights is None else np.asarray(mesh_weights, dtype=float)
@@ -237,7 +259,8 @@ def limit_support(domain, conditions, influences: int, *, mesh_weights: np.ndarr
         Wn = _renormalized(start, A)
         how = "truncated"
     else:
-        P = WeightProblem.build(domain.vertices, domain.elements, b, bc, order=order)
+        P = problem if problem is not None else WeightProblem.build(domain.vertices, domain.elements, b, bc,
+                                                                    order=order)
         x0 = None if domain_weights is None else _renormalized(domain_weights, A)
         result = bounded_biharmonic_weights(domain.vertices, domain.elements, b, bc, order=order,
                                             partition_of_unity=True, problem=P, support=A, warm_start=x0,

@@ -10,7 +10,7 @@ column ``j``::
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -56,6 +56,7 @@ class WeightProblem:
     F: np.ndarray
     order: int
     laplacian: tuple[sp.csr_matrix, np.ndarray] | None = None
+    _fill_order: list = field(default_factory=list, init=False, repr=False, compare=False)
 
     @classmethod
     def build(cls, V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarray, order: int = 2) -> "WeightProblem":
@@ -118,6 +119,24 @@ class WeightProblem:
     def m(self) -> int:
         """Number of handle columns."""
         return self.bc.shape[1]
+
+    def fill_order(self, backend: str = "cholmod") -> np.ndarray | None:
+        """The fill-reducing order of ``H`` for CHOLMOD's factorization, made on the first call and kept.
+
+        :func:`~bbweights.solvers.ordering.fill_order`: METIS's nested
+        dissection for large 3-D problems, None where CHOLMOD orders ``H`` by
+        itself, and None for another ``backend`` (SuperLU orders by itself).
+        The solvers take it (``order=``) instead of ordering ``H`` again, so
+        that a problem solved more than once (the weights, then their
+        re-solve with a limited support) is ordered once.
+        """
+        if backend != "cholmod":
+            return None
+        if not self._fill_order:
+            from ..solvers.ordering import fill_order
+
+            self._fill_order.append(fill_order(self.H))
+        return self._fill_order[0]
 
     def assemble(self, X: np.ndarray) -> np.ndarray:
         """(n, m) full weights from the unknowns' values ``X (n - k, m)``."""

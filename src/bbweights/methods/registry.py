@@ -69,6 +69,11 @@ class MethodInput:
                                                         self.conditions.bc, order=order)
         return self._problems[order]
 
+    @property
+    def assembled(self) -> WeightProblem | None:
+        """The problem :meth:`problem` assembled, where a method asked for one (of a single order); else None."""
+        return next(iter(self._problems.values())) if len(self._problems) == 1 else None
+
 
 @dataclass(frozen=True)
 class Method:

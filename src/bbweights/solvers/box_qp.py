@@ -55,7 +55,7 @@ import scipy.sparse as sp
 from ..errors import InputError, SolverError
 from .cg import conjugate_gradients
 from .factorization import SIMPLICIAL_MAX_ROW_NNZ, factorize, predicted_factor
-from .ordering import nested_dissection
+from .ordering import given_order, nested_dissection
 from .principal_blocks import PrincipalBlocks
 from .symmetric import symmetric_from_upper
 from .parallel import ColumnSteps, column_workers, map_columns, should_probe
@@ -195,6 +195,21 @@ class BoxQP:
         solves with ``L_FF``, whose factor holds about a third of the
         entries of ``H_FF``'s, precondition conjugate gradients on large 3-D
         blocks (``pcg_min_flops``).
+    order : (n,) int or None
+        A fill-reducing order of ``H`` made already
+        (:func:`~bbweights.solvers.ordering.fill_order`, made once for a
+        matrix solved more than once): ``H`` is analysed and factored in it,
+        not ordered again. None: ordered here. CHOLMOD only (the SuperLU
+        backend orders by itself, and refuses one).
+
+    Raises
+    ------
+    InputError
+        ``laplacian`` of the wrong shapes or with masses that are not
+        positive; ``order`` not a permutation of the ``n`` rows, or given
+        with ``linear_solver="superlu"``.
+    ValueError
+        ``H`` with a diagonal entry that is not positive.
 
     Examples
     --------
@@ -206,10 +221,11 @@ class BoxQP:
     """
 
     def __init__(self, H: sp.spmatrix, options: BoxQPOptions | None = None,
-                 laplacian: tuple[sp.spmatrix, np.ndarray] | None = None):
+                 laplacian: tuple[sp.spmatrix, np.ndarray] | None = None, order: np.ndarray | None = None):
         self.H = sp.csr_matrix(H)
         self.n = self.H.shape[0]
         self.options = options or BoxQPOptions()
+        self._order = given_order(order, self.n, self.options.linear_solver)
         self.diagonal = self.H.diagonal()
         if np.any(self.diagonal <= 0):
             raise ValueError("H must have a positive diagonal (it must be positive definite)")
@@ -233,7 +249,7 @@ class BoxQP:
         """The factorization of ``H`` (made once), and with it the free blocks' order (``_blocks``)."""
         if self._factor is None:
             # The order of the memory plan's analysis, where it made one (METIS's: 6 s at a million 2-D rows).
-            order = self._prediction.order if self._prediction else None
+            order = self._prediction.order if self._prediction else self._order
             self._factor = factorize(self.H, backend=self.options.linear_solver, order=order)
             # Free blocks are factored in this order, not ordered anew.
             self._blocks = PrincipalBlocks(self.H, self._factor.rank())
@@ -522,7 +538,7 @@ class BoxQP:
     def _predicted_factor(self):
         """``predicted_factor`` of ``H`` (its analysis made once)."""
         if self._prediction is False:
-            self._prediction = predicted_factor(self.H, backend=self.options.linear_solver)
+            self._prediction = predicted_factor(self.H, backend=self.options.linear_solver, order=self._order)
         return self._prediction
 
     def _fallback_memory(self) -> int:

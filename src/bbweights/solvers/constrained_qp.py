@@ -62,6 +62,7 @@ from ..errors import InfeasibleError, InputError, SolverError
 from .active_set import ActiveSetStop
 from .factorization import factorize
 from .multiplier_flow import flow_multipliers
+from .ordering import given_order
 from .parallel import column_workers, map_columns, should_probe
 from .principal_blocks import PrincipalBlocks
 from .result import QPResult, QPStatus, quadratic_objective, total_gap
@@ -255,6 +256,17 @@ class ConstrainedQP:
     ----------
     H : (n, n) sparse, symmetric positive definite
     options : ConstrainedQPOptions or None
+    order : (n,) int or None
+        A fill-reducing order of ``H`` made already, as
+        :class:`~.box_qp.BoxQP` takes it: ``H`` is factored in it, not
+        ordered again. CHOLMOD only.
+
+    Raises
+    ------
+    InputError
+        Options that are not :class:`ConstrainedQPOptions`; an ``order`` that
+        is not a permutation of the ``n`` rows, or given with
+        ``linear_solver="superlu"``.
 
     Examples
     --------
@@ -267,13 +279,15 @@ class ConstrainedQP:
     ([0.0, 0.0], 'solved')
     """
 
-    def __init__(self, H: sp.spmatrix, options: ConstrainedQPOptions | None = None):
+    def __init__(self, H: sp.spmatrix, options: ConstrainedQPOptions | None = None,
+                 order: np.ndarray | None = None):
         self.H = sp.csr_matrix(H)
         self.n = self.H.shape[0]
         self.options = options or ConstrainedQPOptions()
         if not isinstance(self.options, ConstrainedQPOptions):
             raise InputError(f"options: {type(self.options).__name__} do not apply to ConstrainedQP; use "
                              "ConstrainedQPOptions")
+        self._order = given_order(order, self.n, self.options.linear_solver)
         self._absH = abs(self.H)
         self._H_factor = None  # H's factorization, for the duality gap (made once)
         self._blocks = PrincipalBlocks(self.H, None)  # the steps' systems, in H's order once it is factored
@@ -283,7 +297,7 @@ class ConstrainedQP:
         if self._H_factor is None:
             try:
                 # Unrefined: its solves only bound the gap, as the box solver's do. Its order is the steps'.
-                self._H_factor = factorize(self.H, backend=self.options.linear_solver, refine=0)
+                self._H_factor = factorize(self.H, backend=self.options.linear_solver, refine=0, order=self._order)
                 self._blocks = PrincipalBlocks(self.H, self._H_factor.rank())
             except SolverError:
                 self._H_factor = False

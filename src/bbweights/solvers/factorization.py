@@ -258,8 +258,8 @@ def _cholmod_plan(A: sp.csr_matrix, natural_order: bool, mode: str | None, upper
         order = np.arange(n)
     elif order is not None:
         order = np.asarray(order, dtype=np.int64)
-    elif ordering.prefers_nested_dissection(n, nnz):
-        order = ordering.nested_dissection(symmetric_from_upper(A) if upper else A)
+    else:
+        order = ordering.fill_order(A, upper)
     return mode, order
 
 
@@ -287,12 +287,13 @@ class PredictedFactor:
 
 def predicted_factor(A: sp.spmatrix, backend: str = "cholmod", natural_order: bool = False,
                      mode: str | None = None, postordered: bool = False,
-                     upper: bool = False) -> PredictedFactor | None:
+                     upper: bool = False, order: np.ndarray | None = None) -> PredictedFactor | None:
     """The factor that :func:`factorize` would make of ``A (n, n)``, from a symbolic analysis alone.
 
     The arguments are :class:`Factorization`'s. Nothing is factored: the
-    analysis and the fill-reducing order are all it costs, and the order is
-    returned for the factorization to take as it is.
+    analysis and the fill-reducing order (unless ``order`` gives it) are
+    all it costs, and the order is returned for the factorization to take
+    as it is.
 
     Returns
     -------
@@ -303,7 +304,7 @@ def predicted_factor(A: sp.spmatrix, backend: str = "cholmod", natural_order: bo
     A = sp.csr_matrix(A)
     if backend != "cholmod" or not direct.available():
         return None
-    mode, order = _cholmod_plan(A, natural_order, mode, upper)
+    mode, order = _cholmod_plan(A, natural_order, mode, upper, order)
     if A.shape[0] == 0:
         return PredictedFactor(0.0, mode, order)
     entries, _ = direct.analyze(A, order, mode == "simplicial", as_is=natural_order and postordered)

@@ -9,6 +9,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import InputError
+from .symmetric import symmetric_from_upper
+
 # From this many rows on, and with more than NESTED_DISSECTION_MIN_ROW_NNZ non-zeros per row (3-D
 # meshes: 15 for a Laplacian, 60 for the biharmonic energy), a nested-dissection order (METIS)
 # replaces CHOLMOD's AMD. Measured on the 30-bone limb at 96,367 vertices (one thread): its full
@@ -23,6 +26,43 @@ NESTED_DISSECTION_MIN_ROW_NNZ = 10
 def prefers_nested_dissection(n: int, nnz: int) -> bool:
     """Whether ``n`` rows with ``nnz`` non-zeros (both triangles) are ordered by :func:`nested_dissection`."""
     return n >= NESTED_DISSECTION_MIN_ROWS and nnz > NESTED_DISSECTION_MIN_ROW_NNZ * n
+
+
+def fill_order(A: sp.spmatrix, upper: bool = False) -> np.ndarray | None:
+    """The fill-reducing order made here for factoring ``A (n, n)``, or None where CHOLMOD orders it itself.
+
+    :func:`nested_dissection`'s order where :func:`prefers_nested_dissection`
+    (large 3-D matrices), else None (CHOLMOD's AMD, inside its analysis).
+    ``upper``: ``A`` holds only its upper triangle. The factorizations
+    (:func:`~bbweights.solvers.factorization.factorize`) choose so when no
+    order is given; a caller that factors the same matrix more than once can
+    make the order once and pass it.
+    """
+    n = A.shape[0]
+    nnz = 2 * A.nnz - n if upper else A.nnz  # both triangles (an SPD diagonal is stored)
+    if not prefers_nested_dissection(n, nnz):
+        return None
+    return nested_dissection(symmetric_from_upper(A) if upper else A)
+
+
+def given_order(order, n: int, backend: str = "cholmod") -> np.ndarray | None:
+    """``order`` as an ``(n,)`` int64 permutation of ``0..n-1`` (None stays None), for a solver's ``order`` argument.
+
+    Raises
+    ------
+    InputError
+        ``order`` not a permutation of ``n`` rows, or given for a ``backend``
+        other than CHOLMOD (SuperLU orders by itself).
+    """
+    if order is None:
+        return None
+    if backend != "cholmod":
+        raise InputError(f"order applies to the CHOLMOD backend only, not to linear_solver={backend!r}")
+    p = np.asarray(order)
+    if p.shape != (n,) or not np.issubdtype(p.dtype, np.integer) or not np.array_equal(np.sort(p), np.arange(n)):
+        raise InputError(f"order must be a permutation of the matrix's {n:,} rows (an ({n},) int array), got "
+                         f"{'shape ' + str(p.shape) if p.shape != (n,) else 'another array'}")
+    return p.astype(np.int64, copy=False)
 
 
 def nested_dissection(A: sp.spmatrix) -> np.ndarray:

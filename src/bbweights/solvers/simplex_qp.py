@@ -60,6 +60,7 @@ from .active_set import ActiveSetStop
 from .box_qp import Progress
 from .cg import conjugate_gradients
 from .factorization import factorize
+from .ordering import given_order
 from .principal_blocks import PrincipalBlocks
 from ..child_processes import die_with_parent
 from .parallel import column_workers, one_blas_thread
@@ -369,10 +370,11 @@ def _died(proc) -> Exception:
                        "the system for lack of memory); solve with workers=1")
 
 
-def _check_memory(H, m: int, rows: np.ndarray | None, backend: str, predicted):
+def _check_memory(H, m: int, rows: np.ndarray | None, backend: str, predicted, order: np.ndarray | None = None):
     """Refuse (ResourceError) a coupled solve whose estimated memory does not fit; returns H's predicted factor.
 
-    With ``rows`` None: the factorization of ``H`` and the free blocks' order (copies of ``H``). With
+    With ``rows`` None: the factorization of ``H`` (in ``order``, where given) and the free blocks' order
+    (copies of ``H``). With
     ``rows (m,)``, the free entries of each column: the stacked free blocks' factors, each estimated as
     the whole ``H``'s (``predicted``) scaled by its share of the rows (a principal block fills no more
     than the whole in the same order), with the blocks taken out of ``H``.
@@ -385,7 +387,7 @@ def _check_memory(H, m: int, rows: np.ndarray | None, backend: str, predicted):
     if n < MEMORY_CHECK_MIN_ROWS and fits_in_memory(20.0 * n * n * (m + 1)):  # not even dense factors
         return None
     if predicted is None and rows is None:
-        predicted = predicted_factor(H, backend=backend)
+        predicted = predicted_factor(H, backend=backend, order=order)
     if predicted is None:
         return None
     entries, mode = predicted.entries, predicted.mode
@@ -493,7 +495,8 @@ def _gap_shares(H, F, X, lam, delta, energies, support=None) -> np.ndarray:
 
 def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None,
                      options: SimplexQPOptions | None = None, offset: np.ndarray | float = 0.0,
-                     support: np.ndarray | None = None, progress: Progress | None = None) -> QPResult:
+                     support: np.ndarray | None = None, progress: Progress | None = None,
+                     order: np.ndarray | None = None) -> QPResult:
     """Solve the coupled partition-of-unity QP (see module docstring).
 
     Parameters
@@ -517,6 +520,9 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         influences per vertex). Every row needs one. None: all.
     progress : callable(done, total, message) or None
         Called after each active-set iteration (total is ``max_iter``).
+    order : (n,) int or None
+        A fill-reducing order of ``H`` made already (as :class:`~.box_qp.BoxQP`
+        takes it): ``H`` is factored in it, not ordered again. CHOLMOD only.
 
     Returns
     -------
@@ -538,7 +544,8 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
     InputError
         Options that are not :class:`SimplexQPOptions`, an ``offset`` of the
         wrong size, a ``support`` of the wrong shape, or with a row that
-        allows no entry.
+        allows no entry; an ``order`` that is not a permutation of the ``n``
+        rows, or given with ``linear_solver="superlu"``.
     """
     t0 = time.perf_counter()
     o = SimplexQPOptions() if options is None else options
@@ -559,12 +566,13 @@ def solve_simplex_qp(H: sp.spmatrix, F: np.ndarray, x0: np.ndarray | None = None
         if not support.any(axis=1).all():
             raise InputError(f"support: row {int(np.flatnonzero(~support.any(axis=1))[0])} allows no entry, so it "
                              "cannot sum to one")
+    order = given_order(order, n, o.linear_solver)
     d = H.diagonal()
-    predicted = _check_memory(H, m, None, o.linear_solver, None)
+    predicted = _check_memory(H, m, None, o.linear_solver, None, order)
     if progress is not None:
         progress(0, o.max_iter, f"active-set steps at most: none yet, factoring the {n:,}-row matrix")
     # For the starting point and the duality gap (in the order of the memory check's analysis, if made).
-    H_factor = factorize(H, backend=o.linear_solver, order=None if predicted is None else predicted.order)
+    H_factor = factorize(H, backend=o.linear_solver, order=order if predicted is None else predicted.order)
     principal = PrincipalBlocks(H, H_factor.rank())
     workers = column_workers(o.workers, m, H.nnz * m)
     if x0 is None:
