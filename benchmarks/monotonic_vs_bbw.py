@@ -4,7 +4,8 @@ For each case of ../shared/data/cases.json, on the domain our pipeline builds, b
 k = 2 problem with our own solvers; the table gives the solve time (method call only), the spurious extrema
 of the raw per-handle solutions and of the normalized weights (a vertex off the handles above or below all
 its neighbours by more than 1e-9), the total energy, the solver's largest scale-free KKT residual and its
-largest certified relative duality gap (both solvers stop on it, at 5e-7 by default).
+largest certified relative duality gap (both solvers stop on it, at 5e-7 by default). ``ratio`` is each
+method's time over the one before it: bbw's over the unconstrained solve's, monotonic's over bbw's.
 
 Each method's time is the best of ``--repeat`` calls (default 3): the first call in the process also pays
 one-off imports (``scipy.sparse.csgraph``, which the constrained solver uses, about 60 ms).
@@ -39,12 +40,13 @@ def main() -> None:
     if not cases:
         sys.exit("../shared/data/cases.json is absent: nothing to measure")
     names = args.cases or list(cases)
-    print(f"{'case':20s} {'verts':>6s} {'handles':>7s} {'method':10s} {'seconds':>8s} {'raw extrema':>11s} "
+    print(f"{'case':20s} {'verts':>6s} {'handles':>7s} {'method':10s} {'seconds':>8s} {'ratio':>6s} {'raw extrema':>11s} "
           f"{'normalized':>10s} {'energy':>10s} {'KKT':>8s} {'gap':>8s} {'fallbacks':>9s}")
     for name in names:
         domain, cond = case_domain(name)
         V, T = domain.vertices, domain.elements
         P = WeightProblem.build(V, T, cond.b, cond.bc, order=2)
+        before = None  # the previous method's seconds
         for label, fn in (("biharmonic", biharmonic_weights), ("bbw", bounded_biharmonic_weights),
                           ("monotonic", monotonic_weights)):
             seconds = np.inf
@@ -57,7 +59,9 @@ def main() -> None:
             kkt = f"{np.nanmax(r.solver.kkt_residual):8.1e}" if r.solver else f"{'-':>8s}"
             gap = f"{np.nanmax(r.solver.duality_gap):8.1e}" if r.solver else f"{'-':>8s}"
             fallbacks = int(np.sum(r.solver.fallbacks)) if r.solver else 0
-            print(f"{name:20s} {len(V):6d} {P.m:7d} {label:10s} {seconds:8.2f} {raw:11d} {normalized:10d} "
+            ratio = f"{seconds / before:6.1f}" if before else f"{'-':>6s}"
+            before = seconds
+            print(f"{name:20s} {len(V):6d} {P.m:7d} {label:10s} {seconds:8.2f} {ratio} {raw:11d} {normalized:10d} "
                   f"{r.energy.sum():10.4g} {kkt} {gap} {fallbacks:9d}", flush=True)
 
 

@@ -21,7 +21,8 @@ def test_the_containing_simplex_is_the_best_one(dim):
     # A jittered grid cut into simplices, queried at random points, at the vertices, edge midpoints and
     # face centroids (shared by several simplices), next to those, and outside: each point gets a simplex whose smallest
     # barycentric coordinate is the largest any simplex gives it (to rounding), the coordinates rebuild
-    # it, and coincident points (a shuffled copy) get the same answer.
+    # it, and coincident points (a shuffled copy) get the same answer. Triangles take their candidates
+    # from a grid of their boxes, tetrahedra from a tree of the vertices.
     from scipy.spatial import Delaunay
 
     rng = np.random.default_rng(dim)
@@ -50,3 +51,18 @@ def test_the_containing_simplex_is_the_best_one(dim):
     perm = rng.permutation(len(X))
     again, _ = locate_in_simplices(V, T, np.vstack([X, X[perm]]))
     np.testing.assert_array_equal(again[len(X):], tet[perm])
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_points_within_the_slack_outside_a_simplex_are_in_it(dim):
+    # A long right simplex whose face opposite corner 1 lies on its bounding box (x = 0): points outside
+    # that face by half the slack in corner 1's coordinate (x = -0.5 tol * 40, outside the box) are located
+    # in it, points outside by twice the slack are not.
+    V = np.vstack([np.zeros(dim), np.diag([40.0] + [0.01] * (dim - 1))])
+    T = np.arange(dim + 1)[None]
+    face = np.delete(V, 1, axis=0).mean(axis=0)
+    tol = 1e-10
+    X = np.array([face - np.r_[s * tol * 40.0, np.zeros(dim - 1)] for s in (0.5, 2.0, -0.5)])
+    tet, bary = locate_in_simplices(V, T, X, tol=tol)
+    assert tet.tolist() == [0, -1, 0]
+    np.testing.assert_allclose(bary[[0, 2], 1], [-0.5 * tol, 0.5 * tol], rtol=1e-6)

@@ -36,6 +36,59 @@ def triangle_barycentric(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndar
     return np.column_stack([1.0 - v - w, v, w])
 
 
+#: :func:`locate_in_simplices` on triangles: the grid's cells grow until the triangles' boxes cover at most
+#: this many cells on average.
+BOX_CELLS = 16
+
+
+def _boxed_candidates(P: np.ndarray, X: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(owner, simplex)``: for each point of ``X (k, d)``, every simplex of ``P (t, d + 1, d)`` whose box holds it.
+
+    The boxes are grown by the barycentric slack ``tol`` (a point with no
+    coordinate below ``-tol`` lies within ``tol`` times the simplex's
+    altitude of it) and put on a uniform grid of cells about as large as the
+    median box, or larger where the boxes would cover more than
+    ``BOX_CELLS`` cells each on average; ``owner`` is sorted.
+    """
+    from .._arrays import concatenated_ranges
+
+    t, _, d = P.shape
+    if t == 0 or len(X) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    lo, hi = P.min(axis=1), P.max(axis=1)
+    extent = (hi - lo).max(axis=1)
+    pad = (2.0 * tol) * extent[:, None] + 4.0 * np.finfo(float).eps * np.abs(P).max(axis=1)
+    lo, hi = lo - pad, hi + pad
+    origin, top = lo.min(axis=0), hi.max(axis=0)
+    cell = float(np.median(extent))
+    if not cell > 0:
+        cell = float((top - origin).max()) or 1.0
+    while True:
+        a = np.floor((lo - origin) / cell).astype(np.int64)
+        span = np.floor((hi - origin) / cell).astype(np.int64) - a + 1
+        covered = np.prod(span, axis=1)
+        if covered.sum() <= BOX_CELLS * t + 1024:
+            break
+        cell *= 2.0
+    shape = tuple(int(v) for v in np.floor((top - origin) / cell).astype(np.int64) + 1)
+    simplex = np.repeat(np.arange(t), covered)
+    rest = concatenated_ranges(0, covered)
+    coords, spans = a[simplex], span[simplex]
+    for axis in range(d):  # each box's cells, counted through its span
+        coords[:, axis] += rest % spans[:, axis]
+        rest //= spans[:, axis]
+    ids = np.ravel_multi_index(tuple(coords.T), shape)
+    order = np.argsort(ids, kind="stable")
+    ids, simplex = ids[order], simplex[order]
+    q = np.floor((X - origin) / cell).astype(np.int64)
+    on = ((q >= 0) & (q < np.array(shape)) & np.isfinite(X)).all(axis=1)
+    qid = np.full(len(X), -1, dtype=np.int64)
+    qid[on] = np.ravel_multi_index(tuple(q[on].T), shape)
+    first = np.searchsorted(ids, qid, side="left")
+    count = np.where(on, np.searchsorted(ids, qid, side="right") - first, 0)
+    return np.repeat(np.arange(len(X)), count), simplex[concatenated_ranges(first, count)]
+
+
 def locate_in_tetrahedra(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float = 1e-10
                          ) -> tuple[np.ndarray, np.ndarray]:
     """The tetrahedron containing each point, and its barycentric coordinates: :func:`locate_in_simplices` in 3-D.
@@ -54,12 +107,18 @@ def locate_in_simplices(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float 
                         ) -> tuple[np.ndarray, np.ndarray]:
     """The simplex (triangle in 2-D, tetrahedron in 3-D) containing each point, and the point's barycentrics in it.
 
-    Candidates are the simplices around the point's nearest vertex (then
-    around its 4 and 16 nearest), and last every simplex; a point is in
-    a simplex when no barycentric coordinate is below ``-tol``, and among
-    several (a point on a shared face) the one whose smallest coordinate is
-    largest wins, the lowest index on ties. The result depends on the
-    points' positions only, so coincident points get the same answer.
+    Candidates on triangles are every triangle whose bounding box holds the
+    point (from a grid of the boxes); on tetrahedra, the tetrahedra around
+    the point's nearest vertex (a tree of the vertices), then around its 4
+    and 16 nearest, and last every tetrahedron. (The grid needs no tree,
+    so no import of scipy.spatial, which costs more than locating a small
+    mesh's points; tetrahedra's boxes cover more cells, and the tree is the
+    faster there: docs/messy-meshes.md.) A point is in a simplex when no
+    barycentric coordinate is below ``-tol``, and among several candidates
+    (a point on a shared face) the one whose smallest coordinate is largest
+    wins, the lowest index on ties. In one call the result
+    depends on the points' positions only, so coincident points get the
+    same answer.
 
     Parameters
     ----------
@@ -86,8 +145,6 @@ def locate_in_simplices(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float 
     >>> tri.tolist(), np.round(bary[0], 12).tolist()
     ([1, -1], [0.5, 0.25, 0.25])
     """
-    from scipy.spatial import cKDTree
-
     from .._arrays import concatenated_ranges
 
     X = np.asarray(X, dtype=float)
@@ -100,7 +157,6 @@ def locate_in_simplices(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float 
     tet_of = order // corners
     counts = np.bincount(flat, minlength=len(V))
     starts = np.cumsum(counts) - counts
-    tree = cKDTree(V)
     tet = np.full(len(X), -1, dtype=np.int64)
     bary = np.zeros((len(X), corners))
 
@@ -126,6 +182,15 @@ def locate_in_simplices(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float 
         return queries[~found]
 
     todo = np.arange(len(X))
+    if corners == 3:
+        # Every triangle whose bounding box (grown by the slack) holds the point: the best among all that
+        # can hold it, so no later candidates.
+        owner, cand = _boxed_candidates(P, X, tol)
+        settle(todo, cand, owner)
+        return tet, bary
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(V)
     for k in (1, 4, 16):
         if not todo.size:
             break

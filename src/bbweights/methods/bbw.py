@@ -20,7 +20,10 @@ from .result import WeightsResult, normalized_rows
 SOLVERS = ("pdas", "clarabel", "osqp")
 
 #: Triangle meshes from this many vertices on start from a coarser mesh's weights (``coarse_start``).
-COARSE_START_MIN_VERTICES = 20_000
+COARSE_START_MIN_VERTICES = 2_000
+#: ... where the coarse mesh keeps at most this share of the vertices (every boundary and handle vertex stays
+#: in it: a mesh that is mostly those gains too little; docs/solver-design.md gives the measurements).
+COARSE_START_MAX_SHARE = 1.0 / 3.0
 #: The coarse mesh's triangles are at most this many times the mesh's mean triangle area (a quarter of the
 #: edge length; docs/solver-design.md gives the measurements behind it).
 COARSE_START_FACTOR = 16.0
@@ -112,7 +115,8 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
         ``b`` must allow their ``bc`` values' non-zeros. None: all.
     coarse_start : bool
         On triangle meshes of at least :data:`COARSE_START_MIN_VERTICES`
-        vertices solved by ``"pdas"`` (per handle, or coupled by
+        vertices (whose coarse mesh keeps at most :data:`COARSE_START_MAX_SHARE`
+        of them) solved by ``"pdas"`` (per handle, or coupled by
         ``partition_of_unity`` without a ``support``) without a ``warm_start``,
         start from the weights of a coarser triangulation of the same shape
         (:func:`~bbweights.domain.coarsen.coarse_triangulation`, triangles
@@ -260,9 +264,9 @@ def _coarse_start(V, T, P: WeightProblem, options: BoxQPOptions | SimplexQPOptio
     The coarse mesh is solved as the fine one is: per handle, or with ``partition_of_unity`` coupled.
 
     None for tetrahedra, triangle surfaces in 3-D, meshes below
-    :data:`COARSE_START_MIN_VERTICES`, a coarse mesh not at least half as
-    small, or one that could not be made or solved (the solve then starts
-    from the unconstrained solution).
+    :data:`COARSE_START_MIN_VERTICES`, a coarse mesh with more than
+    :data:`COARSE_START_MAX_SHARE` of the vertices, or one that could not be
+    made or solved (the solve then starts from the unconstrained solution).
     """
     from ..domain.coarsen import coarse_triangulation
     from ..errors import BBWError
@@ -273,7 +277,7 @@ def _coarse_start(V, T, P: WeightProblem, options: BoxQPOptions | SimplexQPOptio
         coarse = coarse_triangulation(V, T, P.b, COARSE_START_FACTOR)
     except BBWError:
         return None
-    if 2 * len(coarse.vertices) > P.n:
+    if len(coarse.vertices) > COARSE_START_MAX_SHARE * P.n:
         return None
     say = None if progress is None else (lambda done, total, message: progress(
         0, total, f"coarse start on {len(coarse.vertices):,} vertices: {message}"))
