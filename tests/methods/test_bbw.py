@@ -227,6 +227,9 @@ def test_the_coarse_start_option(character):
     np.testing.assert_allclose(a.weights, b.weights, atol=1e-9)  # below the threshold: the same solve
     with pytest.raises(InputError, match="coarse_start must be True or False"):
         compute_weights(mesh, ex.rig, options={"coarse_start": "yes"})
+    bcs = boundary_conditions(V, ex.rig)
+    with pytest.raises(InputError, match="coarse_start must be True or False"):
+        bounded_biharmonic_weights(V, F, bcs.b, bcs.bc, coarse_start="yes")
 
 
 def test_coarse_start_of_the_coupled_partition_of_unity_solve(monkeypatch):

@@ -194,3 +194,36 @@ def test_3d_limb_with_bones_has_no_spurious_extrema():
     assert r.raw.min() >= 0 and r.raw.max() <= 1
     bbw = bounded_biharmonic_weights(domain.vertices, domain.elements, cond.b, cond.bc)
     assert np.all(r.energy >= bbw.energy * (1 - BBW_GAP))
+
+
+def test_the_coarse_start_of_the_bounds_alone_solve(monkeypatch):
+    # Started from a coarser triangulation's bounded biharmonic weights (here on a mesh below the size
+    # where that pays), the box phase, and so the constrained solve, reaches the same certified optimum.
+    import bbweights.methods.bbw as bbw_module
+    from bbweights.domain import triangulate_outline
+    from bbweights.errors import InputError
+    from bbweights.examples import character_2d
+    from bbweights.io import MeshData
+    from bbweights.pipeline import compute_weights
+
+    V, F, b, bc = bumpy_square(area=0.0006)
+    monkeypatch.setattr(bbw_module, "COARSE_START_MIN_VERTICES", 500)
+    P = WeightProblem.build(V, F, b, bc)
+    said = {True: [], False: []}
+    runs = {c: monotonic_weights(V, F, b, bc, problem=P, coarse_start=c,
+                                 progress=lambda done, total, message, c=c: said[c].append(message))
+            for c in (False, True)}
+    assert any(m.startswith("coarse start on") for m in said[True])
+    assert not any(m.startswith("coarse start on") for m in said[False])
+    warm, cold = runs[True], runs[False]
+    gap = ConstrainedQPOptions().gap_tol
+    assert warm.solver.success and np.all(warm.solver.duality_gap <= gap)
+    np.testing.assert_allclose(P.energy(warm.raw), P.energy(cold.raw), rtol=2 * gap)
+    assert spurious_extrema(F, warm.raw, b).sum() == 0
+    assert np.abs(warm.weights - cold.weights).max() < 1e-3
+    with pytest.raises(InputError, match="coarse_start must be True or False"):
+        monotonic_weights(V, F, b, bc, problem=P, coarse_start="yes")
+    ex = character_2d(n_boundary=120)
+    with pytest.raises(InputError, match="coarse_start must be True or False"):
+        compute_weights(MeshData(*triangulate_outline(ex.outline, rig=ex.rig, max_area=0.01)), ex.rig,
+                        method="monotonic", options={"coarse_start": 1})

@@ -151,7 +151,8 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
         For an unknown solver or a warm start of the wrong shape; options of
         a class the chosen solve does not use, or a warm start it cannot use;
         user constraints with a normalized problem larger than
-        :data:`~bbweights.methods.constraints.COUPLED_MAX_UNKNOWNS`.
+        :data:`~bbweights.methods.constraints.COUPLED_MAX_UNKNOWNS`;
+        ``coarse_start`` not a bool.
 
     Examples
     --------
@@ -164,6 +165,7 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
     t0 = time.perf_counter()
     if solver not in SOLVERS:
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    coarse_start = bool_option({"coarse_start": coarse_start}, "coarse_start", True)
     order = renamed_order(order, k, "bounded_biharmonic_weights", default=2)
     P = problem or WeightProblem.build(V, T, b, bc, order=order)
     X0 = None
@@ -213,7 +215,7 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
     elif partition_of_unity and solver == "pdas":
         opts = check_options(options, SimplexQPOptions, "the coupled partition-of-unity solve")
         if X0 is None and coarse_start and free_support is None:
-            X0 = _coarse_start(V, T, P, opts, progress, partition_of_unity=True)
+            X0 = coarse_start_weights(V, T, P, opts, progress, partition_of_unity=True)
         res = solve_simplex_qp(P.H, P.F, x0=X0, options=opts, offset=P.fixed_energy, support=free_support,
                                progress=progress, order=P.fill_order(_backend(opts)))
     elif partition_of_unity:
@@ -221,7 +223,7 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
     elif solver == "pdas":
         opts = check_options(options, BoxQPOptions, "the per-handle solve")
         if X0 is None and coarse_start:
-            X0 = _coarse_start(V, T, P, opts, progress)
+            X0 = coarse_start_weights(V, T, P, opts, progress)
         res = BoxQP(P.H, opts, laplacian=P.laplacian, order=P.fill_order(_backend(opts))).solve(
             P.F, lo=0.0, hi=1.0, x0=X0, offset=P.fixed_energy, progress=progress)
     else:
@@ -257,11 +259,15 @@ def _per_column_reference(P: WeightProblem, solver: str, progress: Progress | No
                          f"{solver}: " + ("solved" if ok else "some columns failed"))
 
 
-def _coarse_start(V, T, P: WeightProblem, options: BoxQPOptions | SimplexQPOptions | None,
-                  progress: Progress | None, partition_of_unity: bool = False):
+def coarse_start_weights(V: np.ndarray, T: np.ndarray, P: WeightProblem,
+                         options: BoxQPOptions | SimplexQPOptions | None = None, progress: Progress | None = None,
+                         partition_of_unity: bool = False) -> np.ndarray | None:
     """``(len(P.free), m)`` start from the raw weights of a coarser triangulation, or None where none applies.
 
-    The coarse mesh is solved as the fine one is: per handle, or with ``partition_of_unity`` coupled.
+    The coarse mesh is solved as the fine one is: per handle (with the box
+    solver's ``options``), or with ``partition_of_unity`` coupled. It starts
+    :func:`bounded_biharmonic_weights` (``coarse_start``) and the box phase of
+    :func:`~bbweights.methods.monotonic.monotonic_weights`.
 
     None for tetrahedra, triangle surfaces in 3-D, meshes below
     :data:`COARSE_START_MIN_VERTICES`, a coarse mesh with more than

@@ -30,12 +30,14 @@ from .._arrays import unique_rows
 from ..errors import ConvergenceError, InfeasibleError, InputError
 from ..fem import cotangent_laplacian
 from ..geometry import mesh_edges, neighbor_range
+from ..solvers.box_qp import BoxQPOptions
 from ..solvers.constrained_qp import ConstrainedQPOptions
 from ..solvers.factorization import factorize
 from ..solvers.reference import ReferenceOptions
 from ..solvers.result import QPStatus, stack_columns
-from .constraints import (WeightConstraints, check_fixed_rows_sum_to_one, check_options, column_constraints,
-                          normalize_option, solve_columns, solve_coupled, verify_weights)
+from .bbw import coarse_start_weights
+from .constraints import (WeightConstraints, bool_option, check_fixed_rows_sum_to_one, check_options,
+                          column_constraints, normalize_option, solve_columns, solve_coupled, verify_weights)
 from .problem import WeightProblem
 from .registry import Method, MethodInput, Progress, register
 from .result import WeightsResult, normalized_rows
@@ -262,7 +264,7 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
                       normalize: bool = True, solver: str = "pdas",
                       options: ConstrainedQPOptions | ReferenceOptions | None = None,
                       problem: WeightProblem | None = None, constraints: WeightConstraints | None = None,
-                      progress: Progress | None = None) -> WeightsResult:
+                      coarse_start: bool = True, progress: Progress | None = None) -> WeightsResult:
     """Bounded k-harmonic weights with no spurious local extrema.
 
     Minimizes ``1/2 w_j' Q w_j`` (``Q`` of order ``order``) per handle subject to the handle values,
@@ -315,6 +317,13 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     constraints : WeightConstraints or None
         User bounds and linear rows on top (fixed rows belong in ``b``/``bc``
         as well), on the weights returned.
+    coarse_start : bool
+        With ``solver="pdas"`` per handle, start the bounds-alone solve that
+        starts the constrained one from a coarser triangulation's bounded
+        biharmonic weights where :func:`~bbweights.methods.bbw.bounded_biharmonic_weights`
+        would (:func:`~bbweights.methods.bbw.coarse_start_weights`: triangle
+        meshes large enough); the answer meets the same test. False: from
+        the unconstrained solution.
     progress : callable(done, total, message) or None
 
     Returns
@@ -334,7 +343,8 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
         :data:`~bbweights.methods.constraints.CHECK_TOL`.
     InputError
         User constraints with a normalized problem larger than
-        :data:`~bbweights.methods.constraints.COUPLED_MAX_UNKNOWNS`.
+        :data:`~bbweights.methods.constraints.COUPLED_MAX_UNKNOWNS`;
+        ``coarse_start`` not a bool.
 
     Examples
     --------
@@ -347,6 +357,7 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     t0 = time.perf_counter()
     if solver not in SOLVERS:
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    coarse_start = bool_option({"coarse_start": coarse_start}, "coarse_start", True)
     P = problem or WeightProblem.build(V, T, b, bc, order=order)
     coupled = normalize and constraints is not None and bool(constraints.bounds or constraints.has_rows)
     if normalize:
@@ -363,9 +374,14 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
                             options=check_options(options, ReferenceOptions,
                                                   "the coupled solve with user constraints (by a generic backend)"))
     elif solver == "pdas":
-        # Started from the bounded biharmonic solution with the same bounds (box_start).
-        res = solve_columns(P, cons, constraints, progress=progress, box_start=True,
-                            options=check_options(options, ConstrainedQPOptions, "the per-handle solve"))
+        # Started from the bounded biharmonic solution with the same bounds (box_start), itself from a coarser
+        # mesh's weights where that pays.
+        opts = check_options(options, ConstrainedQPOptions, "the per-handle solve")
+        X0 = None
+        if coarse_start:
+            box = None if opts is None else BoxQPOptions(workers=opts.workers, linear_solver=opts.linear_solver)
+            X0 = coarse_start_weights(V, T, P, box, progress)
+        res = solve_columns(P, cons, constraints, x0=X0, progress=progress, box_start=True, options=opts)
     else:
         res = _reference(P, cons, solver, progress,
                          check_options(options, ReferenceOptions, f"solver={solver!r}"))
@@ -419,9 +435,10 @@ def _run(inp: MethodInput) -> WeightsResult:
     c = inp.conditions
     return monotonic_weights(inp.vertices, inp.elements, c.b, c.bc, order=order,
                              normalize=normalize_option(inp.options), solver=inp.solver, problem=inp.problem(order),
-                             constraints=inp.constraints, progress=inp.progress)
+                             constraints=inp.constraints, coarse_start=bool_option(inp.options, "coarse_start", True),
+                             progress=inp.progress)
 
 
 register(Method("monotonic", _run, "weights with controlled extrema: bbw plus monotonicity, no spurious extrema "
                 "(Jacobson et al. 2012)", orders=(2, 3), default_order=2, bounded=True, qp=True, normalizes=True,
-                constraints=("fixed", "bounds", "equalities", "inequalities"), options=("normalize",)))
+                constraints=("fixed", "bounds", "equalities", "inequalities"), options=("normalize", "coarse_start")))
