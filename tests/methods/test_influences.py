@@ -21,6 +21,7 @@ from bbweights.methods.influences import limit_influences, top_support
 from bbweights.methods.problem import WeightProblem
 from bbweights.pipeline import compute_weights
 from bbweights.rig import boundary_conditions
+from bbweights.solvers.box_qp import BoxQPOptions
 from bbweights.solvers.reference import solve_qp
 from bbweights.solvers.simplex_qp import solve_simplex_qp
 
@@ -151,7 +152,7 @@ def test_the_re_solve_takes_the_weights_problem_and_its_order(monkeypatch):
     np.testing.assert_allclose(P.energy(rw.result.raw), rw.result.energy, rtol=1e-12)  # the energy it minimized
     order = P.fill_order()
     assert order is not None and P.fill_order() is order  # made by the weights' solve, and kept
-    assert P.fill_order("superlu") is None
+    assert P.fill_order(BoxQPOptions(linear_solver="superlu")) is None
     builds, orders = [], []
     real_build, real_nd = WeightProblem.build.__func__, ordering.nested_dissection
     monkeypatch.setattr(WeightProblem, "build",

@@ -151,12 +151,7 @@ def locate_in_simplices(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float 
     T = np.asarray(T, dtype=np.int64)
     P = V[T]
     Minv = np.linalg.inv(np.transpose(P[:, 1:] - P[:, :1], (0, 2, 1)))  # rows: gradients of lambda_1..3
-    flat = T.ravel()
-    order = np.argsort(flat, kind="stable")
     corners = T.shape[1]
-    tet_of = order // corners
-    counts = np.bincount(flat, minlength=len(V))
-    starts = np.cumsum(counts) - counts
     tet = np.full(len(X), -1, dtype=np.int64)
     bary = np.zeros((len(X), corners))
 
@@ -190,6 +185,11 @@ def locate_in_simplices(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float 
         return tet, bary
     from scipy.spatial import cKDTree
 
+    # Each vertex's simplices, a run of tet_of: the candidates around the nearest vertices.
+    flat = T.ravel()
+    tet_of = np.argsort(flat, kind="stable") // corners
+    counts = np.bincount(flat, minlength=len(V))
+    starts = np.cumsum(counts) - counts
     tree = cKDTree(V)
     for k in (1, 4, 16):
         if not todo.size:

@@ -12,7 +12,7 @@ from ..solvers.reference import ReferenceOptions, solve_qp
 from ..solvers.result import moved_point, quadratic_objective, stack_columns
 from ..solvers.simplex_qp import SimplexQPOptions, solve_simplex_qp
 from .constraints import (WeightConstraints, check_fixed_rows_sum_to_one, check_options, column_constraints,
-                          bool_option, normalize_option, solve_columns, solve_coupled, verify_weights)
+                          bool_option, checked_bool, normalize_option, solve_columns, solve_coupled, verify_weights)
 from .problem import WeightProblem, renamed_order
 from .registry import Method, MethodInput, register
 from .result import WeightsResult, normalized_rows
@@ -165,7 +165,7 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
     t0 = time.perf_counter()
     if solver not in SOLVERS:
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    coarse_start = bool_option({"coarse_start": coarse_start}, "coarse_start", True)
+    coarse_start = checked_bool(coarse_start, "coarse_start")
     order = renamed_order(order, k, "bounded_biharmonic_weights", default=2)
     P = problem or WeightProblem.build(V, T, b, bc, order=order)
     X0 = None
@@ -210,21 +210,21 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
         cons = column_constraints(P, constraints)
         LO = np.stack([c.lo for c in cons], 1)
         HI = np.stack([c.hi for c in cons], 1)
-        res = BoxQP(P.H, opts, laplacian=P.laplacian, order=P.fill_order(_backend(opts))).solve(
+        res = BoxQP(P.H, opts, laplacian=P.laplacian, order=P.fill_order(opts)).solve(
             P.F, lo=LO, hi=HI, x0=X0, offset=P.fixed_energy, progress=progress)
     elif partition_of_unity and solver == "pdas":
         opts = check_options(options, SimplexQPOptions, "the coupled partition-of-unity solve")
         if X0 is None and coarse_start and free_support is None:
             X0 = coarse_start_weights(V, T, P, opts, progress, partition_of_unity=True)
         res = solve_simplex_qp(P.H, P.F, x0=X0, options=opts, offset=P.fixed_energy, support=free_support,
-                               progress=progress, order=P.fill_order(_backend(opts)))
+                               progress=progress, order=P.fill_order(opts))
     elif partition_of_unity:
         res = _coupled_reference(P, solver, check_options(options, ReferenceOptions, f"solver={solver!r}"), X0)
     elif solver == "pdas":
         opts = check_options(options, BoxQPOptions, "the per-handle solve")
         if X0 is None and coarse_start:
             X0 = coarse_start_weights(V, T, P, opts, progress)
-        res = BoxQP(P.H, opts, laplacian=P.laplacian, order=P.fill_order(_backend(opts))).solve(
+        res = BoxQP(P.H, opts, laplacian=P.laplacian, order=P.fill_order(opts)).solve(
             P.F, lo=0.0, hi=1.0, x0=X0, offset=P.fixed_energy, progress=progress)
     else:
         res = _per_column_reference(P, solver, progress, check_options(options, ReferenceOptions,
@@ -237,11 +237,6 @@ def bounded_biharmonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: 
     return WeightsResult(weights=W, raw=raw, method="bbw", energy=P.energy(raw),
                          seconds=time.perf_counter() - t0, solver=res,
                          info={"partition_of_unity": partition_of_unity or coupled, "order": P.order})
-
-
-def _backend(options) -> str:
-    """The linear solver that solver options (None: the defaults) factor with."""
-    return "cholmod" if options is None else options.linear_solver
 
 
 def _per_column_reference(P: WeightProblem, solver: str, progress: Progress | None,

@@ -465,6 +465,16 @@ def column_constraints(P, user: "WeightConstraints | None", lo=None, hi=None, or
             for j in range(m)]
 
 
+def box_options(options) -> "BoxQPOptions | None":
+    """The box solver's options for a solve whose constrained solver has ``options`` (None: the defaults).
+
+    The same processes and linear solver (the box solve starts the constrained one: :func:`solve_columns`).
+    """
+    from ..solvers.box_qp import BoxQPOptions
+
+    return None if options is None else BoxQPOptions(workers=options.workers, linear_solver=options.linear_solver)
+
+
 def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None, x0=None, progress=None,
                   box_start: bool = False):
     """Solve every column with our constrained active-set solver; name the culprit if infeasible.
@@ -489,11 +499,11 @@ def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None,
     if options is None and P.order >= 3:
         options = ConstrainedQPOptions(tol=1e-13)  # see ConstrainedQPOptions.tol
     # H ordered once for both solvers (and kept by P for any later solve).
-    order = P.fill_order("cholmod" if options is None else options.linear_solver)
+    order = P.fill_order(options)
     if box_start:
-        from ..solvers.box_qp import BoxQP, BoxQPOptions
+        from ..solvers.box_qp import BoxQP
 
-        box = None if options is None else BoxQPOptions(workers=options.workers, linear_solver=options.linear_solver)
+        box = box_options(options)
         say = None if progress is None else (lambda done, total, message: progress(0, total, f"bounds alone: {message}"))
         start = BoxQP(P.H, box, laplacian=P.laplacian, order=order).solve(
             P.F, lo=np.stack([c.lo for c in cons], 1), hi=np.stack([c.hi for c in cons], 1), x0=x0,
@@ -550,7 +560,17 @@ def bool_option(options: dict, name: str, default: bool) -> bool:
     InputError
         A value that is not a bool.
     """
-    value = options.get(name, default)
+    return checked_bool(options.get(name, default), name)
+
+
+def checked_bool(value, name: str) -> bool:
+    """``value`` as a bool, where it is one (numpy's included), for the option or argument ``name``.
+
+    Raises
+    ------
+    InputError
+        A value that is not a bool.
+    """
     if not isinstance(value, (bool, np.bool_)):
         raise InputError(f"option {name} must be True or False, got {value!r}")
     return bool(value)

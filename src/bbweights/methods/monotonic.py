@@ -30,14 +30,14 @@ from .._arrays import unique_rows
 from ..errors import ConvergenceError, InfeasibleError, InputError
 from ..fem import cotangent_laplacian
 from ..geometry import mesh_edges, neighbor_range
-from ..solvers.box_qp import BoxQPOptions
 from ..solvers.constrained_qp import ConstrainedQPOptions
 from ..solvers.factorization import factorize
 from ..solvers.reference import ReferenceOptions
 from ..solvers.result import QPStatus, stack_columns
 from .bbw import coarse_start_weights
-from .constraints import (WeightConstraints, bool_option, check_fixed_rows_sum_to_one, check_options,
-                          column_constraints, normalize_option, solve_columns, solve_coupled, verify_weights)
+from .constraints import (WeightConstraints, bool_option, box_options, check_fixed_rows_sum_to_one, check_options,
+                          checked_bool, column_constraints, normalize_option, solve_columns, solve_coupled,
+                          verify_weights)
 from .problem import WeightProblem
 from .registry import Method, MethodInput, Progress, register
 from .result import WeightsResult, normalized_rows
@@ -357,7 +357,7 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     t0 = time.perf_counter()
     if solver not in SOLVERS:
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    coarse_start = bool_option({"coarse_start": coarse_start}, "coarse_start", True)
+    coarse_start = checked_bool(coarse_start, "coarse_start")
     P = problem or WeightProblem.build(V, T, b, bc, order=order)
     coupled = normalize and constraints is not None and bool(constraints.bounds or constraints.has_rows)
     if normalize:
@@ -377,10 +377,7 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
         # Started from the bounded biharmonic solution with the same bounds (box_start), itself from a coarser
         # mesh's weights where that pays.
         opts = check_options(options, ConstrainedQPOptions, "the per-handle solve")
-        X0 = None
-        if coarse_start:
-            box = None if opts is None else BoxQPOptions(workers=opts.workers, linear_solver=opts.linear_solver)
-            X0 = coarse_start_weights(V, T, P, box, progress)
+        X0 = coarse_start_weights(V, T, P, box_options(opts), progress) if coarse_start else None
         res = solve_columns(P, cons, constraints, x0=X0, progress=progress, box_start=True, options=opts)
     else:
         res = _reference(P, cons, solver, progress,

@@ -120,17 +120,18 @@ class WeightProblem:
         """Number of handle columns."""
         return self.bc.shape[1]
 
-    def fill_order(self, backend: str = "cholmod") -> np.ndarray | None:
+    def fill_order(self, options=None) -> np.ndarray | None:
         """The fill-reducing order of ``H`` for CHOLMOD's factorization, made on the first call and kept.
 
         :func:`~bbweights.solvers.ordering.fill_order`: METIS's nested
         dissection for large 3-D problems, None where CHOLMOD orders ``H`` by
-        itself, and None for another ``backend`` (SuperLU orders by itself).
-        The solvers take it (``order=``) instead of ordering ``H`` again, so
-        that a problem solved more than once (the weights, then their
-        re-solve with a limited support) is ordered once.
+        itself, and None for solver ``options`` (any of the solvers' option
+        classes; None: the defaults) whose ``linear_solver`` is not CHOLMOD
+        (SuperLU orders by itself). The solvers take it (``order=``) instead
+        of ordering ``H`` again, so that a problem solved more than once (the
+        weights, then their re-solve with a limited support) is ordered once.
         """
-        if backend != "cholmod":
+        if options is not None and options.linear_solver != "cholmod":
             return None
         if not self._fill_order:
             from ..solvers.ordering import fill_order
