@@ -3,6 +3,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import warnings
 
 import numpy as np
@@ -57,6 +58,24 @@ def test_tetgen_refusals_keep_their_message():
     V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
     with pytest.raises(MeshError, match="TetGen failed to tetrahedralize the points"):
         tetgen_call.run_tetgen(V, np.array([[0, 1, 2], [0, 1, 2]]), "pQ", "the points")
+
+
+def test_tetgen_leaves_no_files_behind(tmp_path, monkeypatch):
+    """TetGen writes the facets it skipped into its working directory: the child's own, removed after."""
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    box = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                    [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    c, s = np.cos(0.5), np.sin(0.5)
+    turned = (corners - 0.5) @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T * 0.8 + [0.8, 0.6, 0.7]
+    work, temp = tmp_path / "work", tmp_path / "temp"
+    work.mkdir()
+    temp.mkdir()
+    monkeypatch.chdir(work)
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))
+    # Two interpenetrating boxes: TetGen refuses them, and skips facets on the way.
+    with pytest.raises(MeshError, match="self-intersections"):
+        tetgen_call.run_tetgen(np.vstack([corners, turned]), np.vstack([box, box + 8]), "pQ", "two boxes")
+    assert list(work.iterdir()) == [] and list(temp.iterdir()) == []
 
 
 def test_overlapping_copies_of_the_bunny_never_kill_the_process(tmp_path):

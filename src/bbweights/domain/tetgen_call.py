@@ -4,11 +4,15 @@ TetGen is native code: on some inputs (two interpenetrating closed surfaces,
 for one) it dereferences bad memory or aborts, which would end the Python
 process with no message. :func:`run_tetgen` forks a child that runs TetGen
 with its standard output and error sent to the null device and hands the
-mesh back through a pipe. A child killed by a signal, or one that exits
+mesh back through a pipe. The child works in a temporary directory of its
+own, removed when it ends: TetGen writes the facets it could not recover
+(``tetgen-tmpfile_skipped.face`` and ``.node``) into the working directory,
+which would otherwise be the user's. A child killed by a signal, or one that exits
 without an answer, becomes a :class:`~bbweights.errors.MeshError` naming
 what was being meshed. The child ends with this process however it ends
 (``kill -9`` included). Where processes cannot be forked (no ``fork`` start
-method), TetGen runs in this process, with its printing silenced the same way.
+method), TetGen runs in this process, with its printing silenced the same way
+(and such files, if any, land in the working directory).
 """
 from __future__ import annotations
 
@@ -17,8 +21,10 @@ import ctypes
 import faulthandler
 import multiprocessing as mp
 import os
+import shutil
 import signal
 import sys
+import tempfile
 
 import numpy as np
 
@@ -67,16 +73,21 @@ def run_tetgen(points: np.ndarray, faces: np.ndarray, switches: str, what: str,
             return _answer(_tetgen(points, faces, switches), switches, what)
     ctx = mp.get_context("fork")
     receive, send = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_child, args=(send, points, faces, switches, quiet, os.getpid()), daemon=True)
-    child.start()
-    send.close()
+    workdir = tempfile.mkdtemp(prefix="bbw-tetgen-")
     try:
-        answer = receive.recv()
-    except EOFError:
-        answer = None
+        child = ctx.Process(target=_child, args=(send, points, faces, switches, quiet, os.getpid(), workdir),
+                            daemon=True)
+        child.start()
+        send.close()
+        try:
+            answer = receive.recv()
+        except EOFError:
+            answer = None
+        finally:
+            receive.close()
+            child.join()
     finally:
-        receive.close()
-        child.join()
+        shutil.rmtree(workdir, ignore_errors=True)
     if answer is None:
         code = child.exitcode
         how = f"was killed by {signal.Signals(-code).name}" if code is not None and code < 0 else \
@@ -97,13 +108,15 @@ def _tetgen(points: np.ndarray, faces: np.ndarray, switches: str):
     return ("mesh", np.asarray(nodes, dtype=float), np.asarray(elems, dtype=np.int64))
 
 
-def _child(send, points, faces, switches, quiet, parent: int) -> None:
+def _child(send, points, faces, switches, quiet, parent: int, workdir: str) -> None:
     """The forked child: TetGen's answer into the pipe, then an immediate exit (no clean-up of the parent's state).
 
-    It ends with ``parent`` however that ends (:func:`~bbweights.child_processes.die_with_parent`).
+    It ends with ``parent`` however that ends (:func:`~bbweights.child_processes.die_with_parent`),
+    and runs TetGen in ``workdir`` (the files TetGen writes go there).
     """
     try:
         die_with_parent(parent)
+        os.chdir(workdir)
         faulthandler.disable()  # a crash here is reported by the parent, not dumped by the child
         if quiet:
             null = os.open(os.devnull, os.O_WRONLY)
