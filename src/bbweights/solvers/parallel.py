@@ -26,14 +26,14 @@ R = TypeVar("R")
 # Below this much work (matrix non-zeros times columns) forking costs more than it gains: measured, it
 # already pays for woody-sized 2-D problems (3.6 s -> 1.8 s on two cores) and for the demo's 0.2 s one.
 MIN_PARALLEL_WORK = 100_000
-# Forking and the workers' first steps cost about 0.1 s on a 2-core machine and two processes halve the
-# rest at best, so a solve whose number of processes is chosen automatically forks only where its columns
-# would take at least FORK_MIN_SECONDS on one core (woody's 8 bone columns: 0.14 s of work took 0.20 s in
-# two processes; its 23 cage columns, 0.33 s, took 0.27 s). Where the whole matrix's factorization
-# operations (CHOLMOD's count) times the columns are below PROBE_MAX_FLOPS (woody's cases: 5e7 to 1.5e8;
-# the shared 3-D cases: 2e9 to 1e10), the first columns are solved here for PROBE_SECONDS and tell (see
-# map_columns' probe); above it the columns are forked at once.
-FORK_MIN_SECONDS = 0.2
+# Forking and the workers' first steps cost about 0.1 s on a 2-core machine, and two processes side by side
+# each run slower than one alone, so a solve whose number of processes is chosen automatically forks only
+# where its columns would take at least FORK_MIN_SECONDS on one core (docs/solver-design.md has the
+# measurements behind the figure). Where the whole matrix's factorization operations (CHOLMOD's count)
+# times the columns are below PROBE_MAX_FLOPS (woody's cases: 5e7 to 1.5e8; the shared 3-D cases: 2e9 to
+# 1e10), the first columns are solved here for PROBE_SECONDS and tell (see map_columns' probe); above it
+# the columns are forked at once.
+FORK_MIN_SECONDS = 0.5
 PROBE_MAX_FLOPS = 5e8
 PROBE_SECONDS = 0.05
 
