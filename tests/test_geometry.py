@@ -1,4 +1,4 @@
-"""Mesh graph helpers of bbweights.geometry, against scipy's graph routines."""
+"""Mesh graph helpers of bbweights.geometry, against scipy's graph routines and plain loops."""
 from __future__ import annotations
 
 import numpy as np
@@ -7,7 +7,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from bbweights.fem import cotangent_laplacian
-from bbweights.geometry import mesh_edges, reached_vertices
+from bbweights.geometry import mesh_edges, neighbor_range, reached_vertices
 
 
 def _random_graph(rng, n, t, s, parts):
@@ -37,6 +37,27 @@ def test_a_mesh_laplacian_reaches_its_connected_part():
     L = cotangent_laplacian(V, T)
     assert reached_vertices(L, [3]).tolist() == [True] * 4 + [False] * 3
     assert reached_vertices(L, [3, 6]).all()
+
+
+@pytest.mark.parametrize("m", [None, 1, 5])
+def test_neighbor_range_is_each_vertexs_neighbours_min_and_max(m):
+    """Against a loop over the vertices, on random graphs with isolated vertices and repeated edges."""
+    rng = np.random.default_rng(7 if m is None else m)
+    for trial in range(10):
+        n = int(rng.integers(5, 200))
+        E = rng.integers(0, n, (int(rng.integers(0, 3 * n)), 2))
+        E = E[E[:, 0] != E[:, 1]]
+        E = np.vstack([E, E[: len(E) // 4]])  # repeated edges change nothing
+        W = rng.standard_normal(n if m is None else (n, m))
+        lo, hi = neighbor_range(E, W)
+        assert lo.shape == hi.shape == W.shape
+        for v in range(n):
+            nb = np.concatenate([E[E[:, 0] == v, 1], E[E[:, 1] == v, 0]])
+            if len(nb):
+                np.testing.assert_array_equal(lo[v], W[nb].min(axis=0))
+                np.testing.assert_array_equal(hi[v], W[nb].max(axis=0))
+            else:
+                assert np.all(lo[v] == np.inf) and np.all(hi[v] == -np.inf)
 
 
 @pytest.mark.parametrize("d", [2, 3])

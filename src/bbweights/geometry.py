@@ -311,13 +311,20 @@ def neighbor_range(E: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray
     >>> lo.ravel().tolist(), hi.ravel().tolist()
     ([5.0, 0.0, 5.0], [5.0, 2.0, 5.0])
     """
-    E = np.asarray(E, dtype=np.int64)
+    E = np.asarray(E, dtype=np.int64).reshape(-1, 2)
+    W = np.asarray(W)
     i = np.concatenate([E[:, 0], E[:, 1]])
     j = np.concatenate([E[:, 1], E[:, 0]])
     lo = np.full(W.shape, np.inf)
     hi = np.full(W.shape, -np.inf)
-    np.minimum.at(lo, i, W[j])
-    np.maximum.at(hi, i, W[j])
+    if not len(i):
+        return lo, hi
+    # Each vertex's neighbours side by side, reduced run by run (ufunc.at is several times slower).
+    order = np.argsort(i, kind="stable")
+    i, values = i[order], W[j[order]]
+    starts = np.flatnonzero(np.r_[True, i[1:] != i[:-1]])
+    lo[i[starts]] = np.minimum.reduceat(values, starts, axis=0)
+    hi[i[starts]] = np.maximum.reduceat(values, starts, axis=0)
     return lo, hi
 
 

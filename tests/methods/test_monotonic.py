@@ -6,6 +6,7 @@ import pytest
 import triangle
 
 from bbweights.analysis import spurious_extrema
+from bbweights.geometry import mesh_edges
 from bbweights.methods import biharmonic_weights, bounded_biharmonic_weights, monotonic_weights
 from bbweights.methods.monotonic import harmonic_representative, monotonicity_pairs, repair_extrema
 from bbweights.methods.problem import WeightProblem
@@ -124,6 +125,9 @@ def test_repair_removes_bumps_and_keeps_row_sums():
         bumped[i, k] -= bump
     assert spurious_extrema(T, bumped, b).any()
     R, info = repair_extrema(bumped, T, b)
+    given, given_info = repair_extrema(bumped, T, b, edges=mesh_edges(T))  # the caller's edges: the same
+    np.testing.assert_array_equal(given, R)
+    assert given_info == info
     assert info["left"] == 0 and info["moved"] >= 1
     assert not spurious_extrema(T, R, b).any()
     np.testing.assert_allclose(R.sum(axis=1), bumped.sum(axis=1), atol=1e-15)

@@ -175,7 +175,8 @@ def _column_pieces(P: WeightProblem, pairs: np.ndarray, j: int):
 
 
 def repair_extrema(W: np.ndarray, T: np.ndarray, b: np.ndarray, lo: np.ndarray | float = 0.0,
-                   hi: np.ndarray | float = 1.0, tol: float = 1e-9, max_rounds: int = 50) -> tuple[np.ndarray, dict]:
+                   hi: np.ndarray | float = 1.0, tol: float = 1e-9, max_rounds: int = 50, *,
+                   edges: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
     """Move weight between columns at a vertex until no column has a spurious extremum.
 
     Dividing monotone columns by their row sums can leave a vertex slightly
@@ -200,6 +201,9 @@ def repair_extrema(W: np.ndarray, T: np.ndarray, b: np.ndarray, lo: np.ndarray |
     tol : float
         The margin of :func:`bbweights.analysis.spurious_extrema`.
     max_rounds : int
+    edges : (e, 2) int or None
+        The mesh's edges, :func:`~bbweights.geometry.mesh_edges` of ``T``,
+        where the caller has them already; None makes them from ``T``.
 
     Returns
     -------
@@ -222,7 +226,7 @@ def repair_extrema(W: np.ndarray, T: np.ndarray, b: np.ndarray, lo: np.ndarray |
     n = len(W)
     LO = np.broadcast_to(np.asarray(lo, dtype=float), W.shape)
     HI = np.broadcast_to(np.asarray(hi, dtype=float), W.shape)
-    E = mesh_edges(T)
+    E = mesh_edges(T) if edges is None else np.asarray(edges, dtype=np.int64)
     movable = np.ones(n, bool)
     movable[np.asarray(b, dtype=np.int64)] = False
     moved, left = 0, 0
@@ -390,9 +394,9 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
     repair = {"moved": 0, "largest_move": 0.0, "left": 0}
     W = raw
     if coupled:
-        repair["left"] = _spurious_entries(W, T, P.b)
+        repair["left"] = _spurious_entries(W, E, P.b)
     elif normalize:
-        W, repair = repair_extrema(normalized_rows(raw, res, error=InfeasibleError), T, P.b)
+        W, repair = repair_extrema(normalized_rows(raw, res, error=InfeasibleError), T, P.b, edges=E)
     verify_weights(W, constraints, res, sums_to_one=normalize)
     return WeightsResult(weights=W, raw=raw, method="monotonic", energy=P.energy(raw),
                          seconds=time.perf_counter() - t0, solver=res,
@@ -400,9 +404,12 @@ def monotonic_weights(V: np.ndarray, T: np.ndarray, b: np.ndarray, bc: np.ndarra
                                "representative": "harmonic (clamped cotangent)", "partition_of_unity": coupled})
 
 
-def _spurious_entries(W: np.ndarray, T: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> int:
-    """How many entries of ``W (n, m)`` off the handles ``b`` lie above or below all their neighbours' by ``tol``."""
-    nlo, nhi = neighbor_range(mesh_edges(T), W)
+def _spurious_entries(W: np.ndarray, E: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> int:
+    """How many entries of ``W (n, m)`` off the handles ``b`` lie above or below all their neighbours' by ``tol``.
+
+    ``E`` are the mesh's edges (:func:`~bbweights.geometry.mesh_edges`).
+    """
+    nlo, nhi = neighbor_range(E, W)
     movable = np.ones(len(W), bool)
     movable[np.asarray(b, dtype=np.int64)] = False
     ok = np.isfinite(nhi) & movable[:, None]
