@@ -9,7 +9,9 @@ Solves, for each column ``f_j`` of ``F (n, m)`` with one shared matrix ``H``::
 the unknown vertices). Each iteration fixes the entries guessed to sit on a
 bound, solves the reduced linear system on the free entries (sparse
 Cholesky; large 3-D blocks by conjugate gradients preconditioned with a
-Laplacian splitting, see :class:`BoxQP`), and moves entries between the sets
+Laplacian splitting, see :class:`BoxQP`; steps with few entries on a bound
+through the factorization of the whole ``H``, :mod:`.held_entries`), and
+moves entries between the sets
 where the solution leaves the box or a multiplier has the wrong sign. The set
 tests are scale-free: an entry leaves the box when it is more than ``tol_x``
 outside, a multiplier is wrong when the gradient divided by ``H``'s diagonal
@@ -56,6 +58,7 @@ from ..errors import InputError, SolverError
 from .cg import conjugate_gradients
 from .factorization import SIMPLICIAL_MAX_ROW_NNZ, factorize, predicted_factor
 from .ordering import given_order, nested_dissection
+from .held_entries import HeldEntries
 from .principal_blocks import PrincipalBlocks
 from .symmetric import symmetric_from_upper
 from .parallel import ColumnSteps, column_workers, map_columns, should_probe
@@ -408,13 +411,19 @@ class BoxQP:
         x = x0
         x_prev, nfac, cg = np.clip(x0, lo, hi), 0, 0  # x_prev: the conjugate gradients' warm start
         by_cg = False  # the route of the last large block (_solve_block)
+        # Steps with few entries on a bound are solved with H's own factorization instead (held_entries).
+        held = HeldEntries(self._factor, f)
         for it in range(1, o.max_iter + 1):
             loose_step = False
             free = ~(at_lo | at_hi)
             if self._on_step is not None:
                 self._on_step(it, int(np.count_nonzero(free)))
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
-            if free.any():
+            bounded = np.flatnonzero(~free)
+            x_held = held.solve(bounded, x[bounded]) if free.any() else None
+            if x_held is not None:
+                x = x_held
+            elif free.any():
                 # The whole block for the conjugate gradients, its upper triangle for a factorization.
                 upper = not (by_cg and self._cg_candidate(int(np.count_nonzero(free))))
                 idx, A = self._blocks.take(free, upper=upper)

@@ -190,6 +190,11 @@ class Factorization:
         """
         return self._cholmod.flops if isinstance(self._cholmod, direct.Factor) else None
 
+    @property
+    def entries(self) -> float | None:
+        """CHOLMOD's count of the factor's entries, or None where it is not told (as :attr:`flops`)."""
+        return self._cholmod.entries if isinstance(self._cholmod, direct.Factor) else None
+
     def permutation(self) -> np.ndarray | None:
         """The fill-reducing order of the rows, ``(n,)`` int, or None for SuperLU.
 

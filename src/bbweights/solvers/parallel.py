@@ -30,11 +30,12 @@ MIN_PARALLEL_WORK = 100_000
 # each run slower than one alone, so a solve whose number of processes is chosen automatically forks only
 # where its columns would take at least FORK_MIN_SECONDS on one core (docs/solver-design.md has the
 # measurements behind the figure). Where the whole matrix's factorization operations (CHOLMOD's count)
-# times the columns are below PROBE_MAX_FLOPS (woody's cases: 5e7 to 1.5e8; the shared 3-D cases: 2e9 to
-# 1e10), the first columns are solved here for PROBE_SECONDS and tell (see map_columns' probe); above it
-# the columns are forked at once.
+# times the columns are below PROBE_MAX_FLOPS (woody's cases: 5e7 to 1.5e8; the hand's 4 points, whose
+# steps mostly skip the free blocks' factorizations, 9e8, and the 3-D limb's 3 bones 1.3e9; the shared 3-D
+# cases: 2e9 to 1e10), the first columns are solved here for PROBE_SECONDS and tell (see map_columns'
+# probe); above it the columns are forked at once.
 FORK_MIN_SECONDS = 0.5
-PROBE_MAX_FLOPS = 5e8
+PROBE_MAX_FLOPS = 1.5e9
 PROBE_SECONDS = 0.05
 
 
