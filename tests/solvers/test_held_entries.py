@@ -68,9 +68,12 @@ def test_held_solves_decline_where_they_do_not_pay():
     assert held.solve(many, np.zeros(len(many))) is None and factor.columns == 0  # more new ones than pay
     assert held.solve(np.arange(8), np.zeros(8)) is not None
     assert held.solve(np.arange(4, 12), np.zeros(8)) is None  # 12 would be kept: more than max_entries
-    assert HeldEntries(factor, f, min_flops=np.inf).solve(np.arange(2), np.zeros(2)) is None
+    assert held.may_apply
+    cheap = HeldEntries(factor, f, min_flops=np.inf)
+    assert not cheap.may_apply and cheap.solve(np.arange(2), np.zeros(2)) is None
     lu = factorize(H, backend="superlu")  # tells no operation count
-    assert lu.flops is None and HeldEntries(lu, f, min_flops=0).solve(np.arange(2), np.zeros(2)) is None
+    assert lu.flops is None and not HeldEntries(lu, f, min_flops=0).may_apply
+    assert HeldEntries(lu, f, min_flops=0).solve(np.arange(2), np.zeros(2)) is None
 
 
 def test_the_box_solver_takes_held_steps_and_keeps_its_answer(monkeypatch):

@@ -57,8 +57,8 @@ import scipy.sparse as sp
 from ..errors import InputError, SolverError
 from .cg import conjugate_gradients
 from .factorization import SIMPLICIAL_MAX_ROW_NNZ, factorize, predicted_factor
-from .ordering import given_order, nested_dissection
 from .held_entries import HeldEntries
+from .ordering import given_order, nested_dissection
 from .principal_blocks import PrincipalBlocks
 from .symmetric import symmetric_from_upper
 from .parallel import ColumnSteps, column_workers, map_columns, should_probe
@@ -419,8 +419,10 @@ class BoxQP:
             if self._on_step is not None:
                 self._on_step(it, int(np.count_nonzero(free)))
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
-            bounded = np.flatnonzero(~free)
-            x_held = held.solve(bounded, x[bounded]) if free.any() else None
+            x_held = None
+            if held.may_apply and free.any():
+                bounded = np.flatnonzero(~free)
+                x_held = held.solve(bounded, x[bounded])
             if x_held is not None:
                 x = x_held
             elif free.any():

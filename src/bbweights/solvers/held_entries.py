@@ -82,6 +82,11 @@ class HeldEntries:
         self._slot = np.full(self.n, -1, dtype=np.int64)  # each entry's column of _K, -1 where not made
         self._K = np.empty((self.n, 0))
 
+    @property
+    def may_apply(self) -> bool:
+        """Whether any step can be solved here (False: ``factor`` too cheap, or its counts not told)."""
+        return self.max_new >= 0 and self.max_entries > 0
+
     def solve(self, held: np.ndarray, values: np.ndarray) -> np.ndarray | None:
         """``(n,)``: the solution with ``x[held] = values`` and ``(H x + f)`` zero elsewhere, or None.
 
