@@ -343,7 +343,11 @@ class Rig:
         """Read a rig from a libigl/gptoolbox ``.tgf`` file (see :func:`bbweights.io.read_tgf`)."""
         from .io.tgf import read_tgf
 
-        t = read_tgf(path)
+        return cls.from_tgf(read_tgf(path))
+
+    @classmethod
+    def from_tgf(cls, t) -> "Rig":
+        """The rig of a ``.tgf`` file already read (:class:`bbweights.io.tgf.TGF`, from :func:`bbweights.io.read_tgf`)."""
         return cls(joints=t.joints, bones=t.bones, cage_edges=t.cage_edges, pseudo_edges=t.pseudo_edges)
 
     def to_file(self, path: str | Path) -> None:

@@ -368,6 +368,18 @@ def test_bone_partly_outside_a_closed_surface_warns_and_succeeds(tmp_path):
     assert [line for line in result.stderr.splitlines() if not PROGRESS_LINE.match(line)] == [lines[0]]
 
 
+def test_a_rig_files_warning_shows_once(tmp_path):
+    """A .tgf without '#' lines is read once: its warning is one line, and the run goes on."""
+    case = surface_case(tmp_path)
+    (tmp_path / "points.tgf").write_text("1 0 0 0\n2 0 0 0.5\n")
+    out = tmp_path / "w.dmat"
+    result = invoke(["weights", case.mesh, "--handles", tmp_path / "points.tgf", "-o", out, "-q"])
+    assert result.exit_code == 0, result.output
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bbw: warning:") and "no '#' line" in lines[0], lines
+    assert read_matrix(out).shape == (len(case.V), 2)
+
+
 def test_click_usage_errors_exit_2(tmp_path):
     case = square_case(tmp_path)
     for args in (["weights", case.mesh, "-o", tmp_path / "w.dmat"],  # no --handles

@@ -377,9 +377,10 @@ def read_rig(rig_path: str):
     from ..io.tgf import read_tgf
     from ..rig import Rig
 
-    check_coordinates(read_tgf(rig_path).joints, rig_path, "joint")
+    tgf = read_tgf(rig_path)  # once: its warnings show once
+    check_coordinates(tgf.joints, rig_path, "joint")
     try:
-        return Rig.from_file(rig_path)
+        return Rig.from_tgf(tgf)
     except RigError as exc:
         raise about_file(exc, rig_path)
 
