@@ -694,16 +694,16 @@ def test_numeric_warnings_of_a_failed_run_are_not_shown(tmp_path, monkeypatch):
     from bbweights.rig import Rig
 
     case = _square(tmp_path)
-    real = Rig.from_file
+    real = Rig.from_tgf
 
-    def overflowing(path, fail):
+    def overflowing(tgf, fail):
         warnings.warn("overflow encountered in multiply", RuntimeWarning)
         if fail:
             raise RigError("bone 0 (joints 0 -> 1) has zero length")
-        return real(path)
+        return real(tgf)
 
     for fail in (True, False):
-        monkeypatch.setattr(Rig, "from_file", staticmethod(lambda path, fail=fail: overflowing(path, fail)))
+        monkeypatch.setattr(Rig, "from_tgf", staticmethod(lambda tgf, fail=fail: overflowing(tgf, fail)))
         result = invoke(["weights", case.mesh, "--handles", case.rig, "-o", tmp_path / "w.dmat", "-q"])
         lines = result.stderr.splitlines()
         if fail:
