@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .._arrays import concatenated_ranges
+
 
 def triangle_barycentric(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     """(k, 3) barycentric coordinates of points ``P`` in the planes of triangles ``A, B, C`` (each (k, 3)).
@@ -50,8 +52,6 @@ def _boxed_candidates(P: np.ndarray, X: np.ndarray, tol: float) -> tuple[np.ndar
     median box, or larger where the boxes would cover more than
     ``BOX_CELLS`` cells each on average; ``owner`` is sorted.
     """
-    from .._arrays import concatenated_ranges
-
     t, _, d = P.shape
     if t == 0 or len(X) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
@@ -145,8 +145,6 @@ def locate_in_simplices(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float 
     >>> tri.tolist(), np.round(bary[0], 12).tolist()
     ([1, -1], [0.5, 0.25, 0.25])
     """
-    from .._arrays import concatenated_ranges
-
     X = np.asarray(X, dtype=float)
     T = np.asarray(T, dtype=np.int64)
     P = V[T]

@@ -419,13 +419,14 @@ class BoxQP:
             if self._on_step is not None:
                 self._on_step(it, int(np.count_nonzero(free)))
             x = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
+            any_free = bool(free.any())
             x_held = None
-            if held.may_apply and free.any():
+            if held.may_apply and any_free:
                 bounded = np.flatnonzero(~free)
                 x_held = held.solve(bounded, x[bounded])
             if x_held is not None:
                 x = x_held
-            elif free.any():
+            elif any_free:
                 # The whole block for the conjugate gradients, its upper triangle for a factorization.
                 upper = not (by_cg and self._cg_candidate(int(np.count_nonzero(free))))
                 idx, A = self._blocks.take(free, upper=upper)
