@@ -85,6 +85,24 @@ def test_no_spurious_extrema_and_energy_matches_clarabel(order):
     assert np.all(ours.energy >= bbw.energy * (1 - BBW_GAP))
 
 
+def test_columns_whose_bounded_weights_are_monotone_already_take_no_constrained_step():
+    """A strip held at its two ends: bbw's weights keep every monotonicity constraint, so the bounds-alone
+    solve's answer is certified as the monotonic one before any constrained step, at Clarabel's energy."""
+    t = triangle.triangulate({"vertices": np.array([[0, 0], [2, 0], [2, 1], [0, 1.]])}, "qa0.002")
+    V, T = t["vertices"], t["triangles"]
+    b = np.flatnonzero((V[:, 0] < 1e-9) | (V[:, 0] > 2 - 1e-9))
+    bc = np.stack([V[b, 0] < 1, V[b, 0] > 1], 1).astype(float)
+    P = WeightProblem.build(V, T, b, bc)
+    ours = monotonic_weights(V, T, b, bc, problem=P, normalize=False)
+    ref = monotonic_weights(V, T, b, bc, problem=P, solver="clarabel", normalize=False)
+    assert ours.solver.success and ours.solver.total_iterations == 0
+    assert np.all(ours.solver.duality_gap <= ConstrainedQPOptions().gap_tol)
+    assert not spurious_extrema(T, ours.raw, b).any()
+    np.testing.assert_allclose(ours.energy, ref.energy, rtol=1e-8)
+    bbw = bounded_biharmonic_weights(V, T, b, bc, problem=P, normalize=False)
+    np.testing.assert_allclose(ours.raw, bbw.raw, atol=1e-12)
+
+
 @pytest.mark.parametrize("order", [2, 3])
 def test_gap_stop_matches_the_exact_kkt_point(order):
     """The certified-gap stop (the default) against the exact stop at a KKT point (gap_tol=0)."""

@@ -8,6 +8,7 @@ import pytest
 import scipy.sparse as sp
 
 from bbweights.errors import InfeasibleError, InputError
+from bbweights.solvers.box_qp import BoxQP, BoxQPOptions
 from bbweights.solvers.constrained_qp import ConstrainedQP, ConstrainedQPOptions, LinearConstraints
 from bbweights.solvers.reference import solve_qp
 from bbweights.solvers.result import QPStatus
@@ -133,6 +134,81 @@ def test_gap_stop_is_feasible_and_certified(seed):
     assert fast.objective[0] - ref.objective[0] <= fast.duality_gap[0] * abs(energy) + 1e-7 * abs(energy)
     assert fast.objective[0] >= exact.objective[0] - 1e-10 * abs(energy)
     assert exact.kkt_residual[0] <= 1e-9
+
+
+def kept_order_problem(k: int, seed: int):
+    """A grid problem, its bounds-alone optimum (certified to 1e-12), and order constraints between grid
+    neighbours that this optimum keeps (each pair oriented by its values), with the bounds ``0 <= x <= 1``."""
+    H, f, _ = grid_laplacian_problem(k, seed)
+    n = k * k
+    box = BoxQP(H, BoxQPOptions(workers=1, gap_tol=1e-12)).solve(f[:, None], 0.0, 1.0)
+    x = box.x[:, 0]
+    idx = np.arange(n).reshape(k, k)
+    pairs = np.concatenate([np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1),
+                            np.stack([idx[1:, :].ravel(), idx[:-1, :].ravel()], 1)])
+    up = x[pairs[:, 0]] >= x[pairs[:, 1]]
+    order = np.where(up[:, None], pairs, pairs[:, ::-1])
+    return H, f, x, LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_start_that_keeps_every_constraint_is_certified_before_any_step(seed):
+    """The bounds-alone optimum, where it keeps the order constraints, is their optimum too: no step."""
+    H, f, x_box, c = kept_order_problem(12, seed)
+    ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c,
+                                                                                 x0=x_box[:, None], offset=3.0)
+    ref = reference(H, f, c)
+    assert ours.success and ref.success
+    assert ours.iterations[0] == 0 and ours.factorizations == 1  # H's, for the certificate
+    np.testing.assert_array_equal(ours.x[:, 0], x_box)
+    assert c.violation(ours.x[:, 0]) == 0.0
+    energy = abs(ours.objective[0] + 3.0)
+    assert ours.duality_gap[0] <= 5e-7 and ours.kkt_residual[0] <= 1e-6
+    # Certified against Clarabel's optimum of the problem with the order constraints.
+    assert ours.objective[0] - ref.objective[0] <= ours.duality_gap[0] * energy + 1e-7 * energy
+    # The same answer as the steps reach from no start, to the certificate.
+    cold = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c, offset=3.0)
+    assert cold.iterations[0] >= 1
+    assert abs(ours.objective[0] - cold.objective[0]) <= 1e-6 * energy
+
+
+def test_a_start_that_nearly_keeps_them_is_made_feasible_and_certified():
+    """Rounding-sized violations: the start's feasible point (order exact) is certified before any step."""
+    H, f, x_box, c = kept_order_problem(12, 0)
+    u, v = c.order[:, 0], c.order[:, 1]
+    at_zero = np.flatnonzero((x_box[u] == 0) & (x_box[v] == 0))[:5]  # pairs tied at the lower bound
+    assert len(at_zero) == 5
+    x0 = x_box.copy()
+    x0[v[at_zero]] = 1e-13  # each now above its upper neighbour
+    assert c.violation(x0) > 0
+    ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c, x0=x0[:, None])
+    assert ours.success and ours.iterations[0] == 0
+    x = ours.x[:, 0]
+    assert np.all(x[u] >= x[v]) and c.violation(x) == 0.0
+    assert np.abs(x - x_box).max() <= 1e-13
+    ref = reference(H, f, c)
+    energy = abs(ours.objective[0])
+    assert ours.objective[0] - ref.objective[0] <= ours.duality_gap[0] * energy + 1e-7 * energy
+
+
+def test_a_start_that_breaks_the_constraints_takes_steps():
+    """The start test does not stop a start that the order constraints move: the steps reach Clarabel's optimum."""
+    k = 12
+    H, f, c, _ = grid_order_problem(k, 1)
+    x_box = BoxQP(H, BoxQPOptions(workers=1)).solve(f[:, None], 0.0, 1.0).x
+    assert c.violation(x_box[:, 0]) > 1e-3
+    ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c, x0=x_box)
+    ref = reference(H, f, c)
+    assert ours.success and ours.iterations[0] >= 1
+    assert abs(ours.objective[0] - ref.objective[0]) <= 1e-6 * max(1.0, abs(ref.objective[0]))
+
+
+def test_the_exact_stop_takes_no_start_certificate():
+    """gap_tol = 0 stops only at a fixed point of the sets: a start that keeps every constraint still takes a step."""
+    H, f, x_box, c = kept_order_problem(10, 0)
+    ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1, gap_tol=0.0)).solve(
+        f[:, None], c, x0=x_box[:, None])
+    assert ours.success and ours.iterations[0] >= 1 and ours.kkt_residual[0] <= 1e-9
 
 
 def test_gap_tol_must_not_be_negative():

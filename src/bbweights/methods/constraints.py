@@ -484,8 +484,10 @@ def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None,
     their bounds alone (:class:`~bbweights.solvers.box_qp.BoxQP`, from
     ``x0`` where given, in the same processes and with the same linear
     solver), and that solution starts the constrained solve: its active
-    bounds are most of the final ones, and the box solver's steps are
-    cheaper (docs/solver-design.md, monotonic weights).
+    bounds are most of the final ones, the box solver's steps are cheaper,
+    and a column whose box solution keeps its other constraints already is
+    certified by the constrained solver before any step (docs/solver-design.md,
+    monotonic weights).
 
     Raises
     ------

@@ -9,8 +9,7 @@ For one column at a time it solves::
                 A_in x <= b_in                       (general inequalities)
 
 with ``H`` sparse symmetric positive definite. Monotonicity constraints of
-controlled-extrema weights are order constraints; user constraints are general
-rows.
+controlled-extrema weights are order constraints; user constraints general rows.
 
 Why this works fast: active order constraints (``x[u] = x[v]``) and bounds
 (``x[i] = lo[i]``) glue the unknowns into groups, free or fixed at a bound.
@@ -25,7 +24,8 @@ active graph; first its minimum-norm solution, ``(C_S' C_S) nu = r`` and
 ``lambda = C_S nu``, factored in one fill-reducing order of the column's
 whole constraint graph.
 
-Stopping tests, in this order at every step:
+Stopping tests, in this order at every step (test 1 also before the first, on
+a warm start with its bounds' multipliers: :meth:`ConstrainedQP._start_certificate`):
 
 1. **Certified gap.** The step's iterate, made feasible (:meth:`ConstrainedQP._feasible_point`:
    clipped, then raised or lowered along the order constraints), has its
@@ -491,9 +491,16 @@ class ConstrainedQP:
     def _column(self, f: np.ndarray, c: LinearConstraints, x0: np.ndarray | None, offset: float = 0.0) -> _Column:
         n, opt = self.n, self.options
         E, val = self._edges(c)
-        order = self._multiplier_order(E)
         xscale = max(1.0, float(np.abs(val).max(initial=0.0)))
         tol_c = opt.tol * xscale
+        factor = self._full_factor()
+        # Stopping test 1 (the module's); the sets' own tests are test 2 and the careful rule below.
+        stop = ActiveSetStop(opt.max_iter, opt.gap_tol, opt.gap_bound) if opt.gap_tol > 0 and factor else None
+        if x0 is not None and stop is not None:
+            start = self._start_certificate(f, c, x0, E, val, tol_c, offset, stop, factor)
+            if start is not None:
+                return start
+        order = self._multiplier_order(E)
         R_eq = np.ones(c.A_eq.shape[0], bool)
         is_bound = np.arange(len(E)) >= len(c.order)  # _edges puts the order constraints first
 
@@ -512,9 +519,6 @@ class ConstrainedQP:
         nfac = 0
         x = lam = mu_in = None
         converged = False
-        factor = self._full_factor()
-        # Stopping test 1 (the module's); the sets' own tests are test 2 and the careful rule below.
-        stop = ActiveSetStop(opt.max_iter, opt.gap_tol, opt.gap_bound) if opt.gap_tol > 0 and factor else None
         at_gap = None  # the feasible point where the gap met its tolerance
         careful = False
         # The flow rule (see _edge_multipliers) takes over from the sign rule once the sets churn: in
@@ -623,6 +627,41 @@ class ConstrainedQP:
         # The reference's answer stands, with its own residual and gap.
         return _Column(ref.x[:, 0], total, nfac + ref.factorizations, ref.success, float(ref.kkt_residual[0]), True,
                        gap=float(ref.duality_gap[0]), status=ref.status)
+
+    def _start_certificate(self, f, c: LinearConstraints, x0, E, val, tol_c: float, offset: float,
+                           stop: ActiveSetStop, factor) -> _Column | None:
+        """The column's answer before any step, where the start's bound multipliers certify its feasible point.
+
+        At ``x0`` clipped to its bounds, with gradient ``g``, each bound it
+        holds to ``tol_c`` with the right sign (``g >= 0`` at a lower bound,
+        ``g <= 0`` at an upper one) gets ``|g|`` as its multiplier, every
+        other constraint none: a dual point of the problem with the bounds
+        alone (any non-negative multipliers are one; the gap's terms count
+        what ``x0`` misses of their bounds), whose optimum is at most this
+        one's, so ``L - 1/2 r'H^-1 r`` bounds this optimum from below as
+        well. The feasible point of ``x0`` (:meth:`_feasible_point`) is
+        returned with the certified gap of that bound where it is at most
+        ``gap_tol`` (no step, no factorization); else None, the test having
+        cost no solve where its known terms alone rule the stop out.
+        ``stop`` keeps the test's solve for the steps' gap bounds.
+        """
+        n = self.n
+        x = np.clip(np.asarray(x0, dtype=float), c.lo, c.hi)
+        point = self._feasible_point(x, c, tol_c)
+        if point is None:
+            return None
+        g = self.H @ x + f
+        lower, upper = E[:, 1] >= n, E[:, 0] >= n  # (i, n + i) holds lo[i]; (2n + i, i) holds hi[i]
+        i_lo, i_hi = E[lower, 0], E[upper, 1]
+        lam = np.zeros(len(E))
+        lam[lower] = np.where((x[i_lo] <= c.lo[i_lo] + tol_c) & (g[i_lo] >= 0), g[i_lo], 0.0)
+        lam[upper] = np.where((x[i_hi] >= c.hi[i_hi] - tol_c) & (g[i_hi] <= 0), -g[i_hi], 0.0)
+        S = lam > 0
+        mu_in = np.zeros(c.A_in.shape[0])
+        partial, r, energy = self._gap_terms(f, c, x, point, E, val, S, lam, mu_in, g - f)
+        if not stop.gap_met(0, partial, r, max(abs(energy + offset), np.finfo(float).tiny), factor.solve):
+            return None
+        return _Column(point, 0, 0, True, self._kkt(f, c, point, E, val, S, lam, mu_in), False, gap=stop.gap)
 
     def _lagrangian_gradient(self, f, c, x, E, S, lam, mu_in, Hx=None):
         """``H x + f`` plus the active edges' and rows' multipliers' terms: (gradient, equality multipliers).
@@ -749,7 +788,9 @@ class ConstrainedQP:
         Returns
         -------
         QPResult
-            ``x`` feasible to ``options.tol``; ``kkt_residual`` the scale-free
+            ``x`` feasible to ``options.tol``; ``iterations`` each column's
+            steps (0 where its warm start was certified before any step);
+            ``kkt_residual`` the scale-free
             residual of each column, ``duality_gap`` its certified gap
             (:meth:`_gap`; the reference's where its answer stands);
             ``status`` SOLVED when every column is optimal, INFEASIBLE when a
