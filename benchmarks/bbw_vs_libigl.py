@@ -12,7 +12,8 @@ Both sides solve the identical problem (libigl's own igl.boundary_conditions dif
 joints that the mesh misses by a rounding error; see the README), and both weight sets are scored with
 the same energy matrix.
 
-Times, each the best of --repeat runs:
+Times, each the best of --repeat runs, made round by round (each side once per round, so that the
+machine's slower spells fall on both alike), after one untimed run of ours that writes libigl's inputs:
   ours s          the whole ``bbw weights`` process (start-up, reading, TetGen for a surface, solve, writing)
   libigl s        the whole libigl process (start-up, imports, reading the mesh and conditions, igl.bbw, saving)
   ratio           libigl s / ours s
@@ -184,14 +185,13 @@ def compare(case: Case, tmp: Path, repeat: int, bbw: str) -> dict:
     cmd = [bbw, "weights", str(case.mesh), "--handles", str(case.handles), "--raw", "-o", str(W_ours), "--quiet"]
     if case.switches is not None:
         cmd += ["--tetgen", case.switches, "--samples-per-bone", str(case.samples_per_bone)]
-    ours = min(run(cmd) for _ in range(repeat))
-    # The report and the volume mesh (TetGen's output, for a surface) cost writing time that the
-    # issue's command does not ask for: separate runs, the same solve; each report gives its solve time.
-    solves = []
-    for _ in range(repeat):
-        run(cmd + ["--json", str(report), "--volume", str(domain)])
-        rep = json.loads(report.read_text())
-        solves.append(rep["timings"]["solve"])
+    # A first run with the report and the volume mesh (TetGen's output, for a surface) makes libigl's
+    # inputs; it is not timed. Then round by round, each side once (a slow spell of the machine slows both
+    # alike): ours as the command, ours again with the report for its solve time (writing the
+    # report and the volume costs time the command does not ask for: a separate run, the same solve), libigl.
+    extra = ["--json", str(report), "--volume", str(domain)]
+    run(cmd + extra)
+    rep = json.loads(report.read_text())
     dom = read_mesh(domain)
     dim = rep["dimension"]
     V = dom.vertices[:, :dim]
@@ -202,11 +202,16 @@ def compare(case: Case, tmp: Path, repeat: int, bbw: str) -> dict:
     # libigl loads the mesh it is given; for a surface that is the tet mesh we produced.
     igl_mesh = domain if case.switches is not None else case.mesh
     W_igl, timing = tmp / f"{name}-igl.npy", tmp / f"{name}-igl-call.json"
-    theirs, calls = [], []
+    ours, solves, theirs, calls = [], [], [], []
     for _ in range(repeat):
+        ours.append(run(cmd))
+        run(cmd + extra)
+        rep = json.loads(report.read_text())
+        solves.append(rep["timings"]["solve"])
         theirs.append(run([sys.executable, "-c", LIBIGL_SCRIPT, str(igl_mesh), str(conditions), str(W_igl),
                            str(timing)]))
         calls.append(json.loads(timing.read_text())["seconds"])
+    ours = min(ours)
     P = WeightProblem.build(V, T, bcs.b, bcs.bc)
     raw = read_matrix(domain.with_suffix(".dmat"))
     Wi = np.load(W_igl)

@@ -7,8 +7,10 @@ its neighbours by more than 1e-9), the total energy, the solver's largest scale-
 largest certified relative duality gap (both solvers stop on it, at 5e-7 by default). ``ratio`` is each
 method's time over the one before it: bbw's over the unconstrained solve's, monotonic's over bbw's.
 
-Each method's time is the best of ``--repeat`` calls (default 3): the first call in the process also pays
-one-off imports (``scipy.sparse.csgraph``, which the constrained solver uses, about 60 ms).
+Each method's time is the best of ``--repeat`` calls (default 3), made round by round (the three methods
+in turn, ``--repeat`` times), so that the machine's slower spells fall on all three alike; the first call
+in the process also pays one-off imports (``scipy.sparse.csgraph``, which the constrained solver uses,
+about 60 ms).
 
     python benchmarks/monotonic_vs_bbw.py [--cases NAME ...] [--repeat N]
 """
@@ -46,14 +48,19 @@ def main() -> None:
         domain, cond = case_domain(name)
         V, T = domain.vertices, domain.elements
         P = WeightProblem.build(V, T, cond.b, cond.bc, order=2)
-        before = None  # the previous method's seconds
-        for label, fn in (("biharmonic", biharmonic_weights), ("bbw", bounded_biharmonic_weights),
-                          ("monotonic", monotonic_weights)):
-            seconds = np.inf
-            for _ in range(args.repeat):
+        methods = (("biharmonic", biharmonic_weights), ("bbw", bounded_biharmonic_weights),
+                   ("monotonic", monotonic_weights))
+        best = {label: np.inf for label, _ in methods}
+        results = {}
+        # Round by round, each method once: a slow spell of the machine slows all three alike.
+        for _ in range(args.repeat):
+            for label, fn in methods:
                 t = time.perf_counter()
-                r = fn(V, T, cond.b, cond.bc, problem=P)
-                seconds = min(seconds, time.perf_counter() - t)
+                results[label] = fn(V, T, cond.b, cond.bc, problem=P)
+                best[label] = min(best[label], time.perf_counter() - t)
+        before = None  # the previous method's seconds
+        for label, _ in methods:
+            r, seconds = results[label], best[label]
             raw = int(spurious_extrema(T, r.raw, cond.b).sum())
             normalized = int(spurious_extrema(T, r.weights, cond.b).sum())
             kkt = f"{np.nanmax(r.solver.kkt_residual):8.1e}" if r.solver else f"{'-':>8s}"
