@@ -46,3 +46,15 @@ def test_concatenated_ranges_are_the_aranges_joined():
     np.testing.assert_array_equal(concatenated_ranges(0, counts),
                                   np.concatenate([np.arange(c) for c in counts]))  # local counters
     assert concatenated_ranges([], []).size == 0
+
+
+def test_run_starts_are_the_first_places_of_equal_runs():
+    from bbweights._arrays import run_starts
+
+    rng = np.random.default_rng(8)
+    a = np.sort(rng.integers(0, 15, 60))
+    starts = run_starts(a)
+    expected = [k for k in range(len(a)) if k == 0 or a[k] != a[k - 1]]
+    np.testing.assert_array_equal(starts, expected)
+    np.testing.assert_array_equal(a[starts], np.unique(a))
+    assert run_starts(np.zeros(0)).dtype == np.int64 and run_starts(np.zeros(0)).size == 0

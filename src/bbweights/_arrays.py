@@ -124,6 +124,20 @@ def unique_rows(A, return_index: bool = False, return_inverse: bool = False, ret
     return (A[first], *([first] if return_index else []), *rest)
 
 
+def run_starts(a) -> np.ndarray:
+    """Where each run of equal values in the 1-D ``a`` starts (sorted ``a``: each distinct value's first place).
+
+    >>> run_starts([3, 3, 5, 7, 7, 7]).tolist()
+    [0, 2, 3]
+    >>> run_starts([]).tolist()
+    []
+    """
+    a = np.asarray(a)
+    if not len(a):
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero(np.r_[True, a[1:] != a[:-1]])
+
+
 def concatenated_ranges(starts, counts) -> np.ndarray:
     """``concatenate([arange(s, s + c) for s, c in zip(starts, counts)])``, without the Python loop.
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._arrays import concatenated_ranges, index_array, unique_rows
+from ._arrays import concatenated_ranges, index_array, run_starts, unique_rows
 from .errors import MeshError
 
 # Faces of a positively oriented tet (a, b, c, d), each turning counter-clockwise seen from outside.
@@ -322,7 +322,7 @@ def neighbor_range(E: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray
     # Each vertex's neighbours side by side, reduced run by run (ufunc.at is several times slower).
     order = np.argsort(i, kind="stable")
     i, values = i[order], W[j[order]]
-    starts = np.flatnonzero(np.r_[True, i[1:] != i[:-1]])
+    starts = run_starts(i)
     lo[i[starts]] = np.minimum.reduceat(values, starts, axis=0)
     hi[i[starts]] = np.maximum.reduceat(values, starts, axis=0)
     return lo, hi

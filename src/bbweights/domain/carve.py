@@ -48,7 +48,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from .._arrays import index_array, unique_rows
+from .._arrays import index_array, run_starts, unique_rows
 from ..errors import InputError, MeshError
 from ..geometry import close_pairs, simplex_signed_volumes
 from .embed import clip_to_inside, handle_samples
@@ -234,7 +234,7 @@ def _surface_samples(tree, V: np.ndarray, F: np.ndarray, h: float) -> np.ndarray
     # input's order.
     added = used >= n_soup
     order = np.lexsort((P[:, 2], P[:, 1], P[:, 0], d, added, label))
-    first = order[np.r_[True, label[order][1:] != label[order][:-1]]]
+    first = order[run_starts(label[order])]
     S = P[first]
     return S[tree.winding_number(S, WINDING_ACCURACY) < BURIED]
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._arrays import run_starts
 from .._optional import require
 from ..errors import InputError, MeshError, RigError
 from ..geometry import (boundary_faces, bounding_box_diagonal, close_pairs, enclosed_volume,
@@ -77,7 +78,7 @@ def _merge_points(V: np.ndarray, X: np.ndarray, tol: float) -> tuple[np.ndarray,
     i, j, d = close_pairs(X, V, tol)
     if len(i):  # each point on its nearest vertex within tol
         first = np.lexsort((d, i))
-        first = first[np.r_[True, i[first][1:] != i[first][:-1]]]
+        first = first[run_starts(i[first])]
         index[i[first]] = j[first]
     rest = np.flatnonzero(index < 0)
     rep = np.arange(len(rest))

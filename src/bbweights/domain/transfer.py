@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .._arrays import concatenated_ranges
+from .._arrays import concatenated_ranges, run_starts
 
 
 def triangle_barycentric(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
@@ -160,13 +160,13 @@ def locate_in_simplices(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float 
         worst = lam.min(axis=1)
         # Per query (owner runs are contiguous and in order): the largest smallest coordinate, then the
         # lowest simplex index among the candidates that reach it.
-        start = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]]) if len(owner) else np.zeros(0, np.int64)
+        start = run_starts(owner)
         best = np.fmax.reduceat(worst, start) if len(start) else worst[:0]  # fmax: a NaN loses, as in a sort
         run = np.repeat(np.arange(len(start)), np.diff(np.r_[start, len(owner)]))
         at_best = np.where(worst == best[run], cand, np.iinfo(np.int64).max)
         lowest = np.minimum.reduceat(at_best, start) if len(start) else cand[:0]
         chosen = np.flatnonzero((at_best == lowest[run]) & (worst == best[run]))
-        first = chosen[np.r_[True, owner[chosen][1:] != owner[chosen][:-1]]] if len(chosen) else chosen
+        first = chosen[run_starts(owner[chosen])]
         good = first[worst[first] >= -tol]
         tet[queries[owner[good]]] = cand[good]
         bary[queries[owner[good]]] = lam[good]

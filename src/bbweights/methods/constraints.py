@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
+from .._arrays import run_starts
 from ..errors import FormatError, InfeasibleError, InputError, SolverError
 from ..rig import BoundaryConditions
 
@@ -286,7 +287,7 @@ class WeightConstraints:
         bad = dup[np.any(np.abs(w[dup + 1] - w[dup]) > 1e-12, axis=1)]
         if len(bad):
             raise InfeasibleError(f"fixed: vertex {int(v[bad[0]])} is fixed twice to different weights")
-        keep = np.r_[True, v[1:] != v[:-1]]
+        keep = run_starts(v)
         v, w = v[keep], w[keep]
         on_handle, where = np.isin(v, conditions.b), np.searchsorted(conditions.b, v)
         clash = on_handle & np.any(np.abs(conditions.bc[np.minimum(where, len(conditions.b) - 1)] - w) > 1e-12,

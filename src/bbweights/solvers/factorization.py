@@ -23,7 +23,7 @@ from ..errors import SolverError
 from . import cholmod as direct  # CHOLMOD without cvxopt's wrappers, where its structures check out
 from . import ordering
 from .libraries import cvxopt_cholmod
-from .symmetric import symmetric_from_upper, symmetric_product
+from .symmetric import symmetric_from_upper, symmetric_nnz, symmetric_product
 
 BACKENDS = ("cholmod", "superlu")
 
@@ -253,7 +253,7 @@ def _cholmod_plan(A: sp.csr_matrix, natural_order: bool, mode: str | None, upper
                   order: np.ndarray | None = None) -> tuple[str, np.ndarray | None]:
     """CHOLMOD's ``(mode, order)`` for ``A`` as :class:`Factorization` takes it (see its parameters)."""
     n = A.shape[0]
-    nnz = 2 * A.nnz - n if upper else A.nnz  # both triangles (an SPD diagonal is stored)
+    nnz = symmetric_nnz(A, upper)
     if mode is None:
         mode = ("simplicial" if nnz <= SIMPLICIAL_MAX_ROW_NNZ * n and n <= SIMPLICIAL_MAX_ROWS
                 else "supernodal")

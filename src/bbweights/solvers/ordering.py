@@ -10,7 +10,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from .symmetric import symmetric_from_upper
+from .symmetric import symmetric_from_upper, symmetric_nnz
 
 # From this many rows on, and with more than NESTED_DISSECTION_MIN_ROW_NNZ non-zeros per row (3-D
 # meshes: 15 for a Laplacian, 60 for the biharmonic energy), a nested-dissection order (METIS)
@@ -39,7 +39,7 @@ def fill_order(A: sp.spmatrix, upper: bool = False) -> np.ndarray | None:
     make the order once and pass it.
     """
     n = A.shape[0]
-    nnz = 2 * A.nnz - n if upper else A.nnz  # both triangles (an SPD diagonal is stored)
+    nnz = symmetric_nnz(A, upper)
     if not prefers_nested_dissection(n, nnz):
         return None
     return nested_dissection(symmetric_from_upper(A) if upper else A)

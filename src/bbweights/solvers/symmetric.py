@@ -13,6 +13,12 @@ def symmetric_from_upper(U: sp.spmatrix) -> sp.csr_matrix:
     return A
 
 
+def symmetric_nnz(A: sp.spmatrix, upper: bool) -> int:
+    """Non-zeros of both triangles of the symmetric matrix that ``A (n, n)`` holds (its upper triangle where
+    ``upper``, the diagonal stored, as an SPD matrix's is), without forming it."""
+    return 2 * A.nnz - A.shape[0] if upper else A.nnz
+
+
 def symmetric_product(U: sp.csr_matrix, X: np.ndarray, diagonal: np.ndarray | None = None) -> np.ndarray:
     """``A X`` for the symmetric ``A`` whose upper triangle is ``U (n, n)``'s, without forming ``A``.
 
