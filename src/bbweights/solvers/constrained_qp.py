@@ -650,7 +650,8 @@ class ConstrainedQP:
         point = self._feasible_point(x, c, tol_c)
         if point is None:
             return None
-        g = self.H @ x + f
+        Hx = self.H @ x
+        g = Hx + f
         lower, upper = E[:, 1] >= n, E[:, 0] >= n  # (i, n + i) holds lo[i]; (2n + i, i) holds hi[i]
         i_lo, i_hi = E[lower, 0], E[upper, 1]
         lam = np.zeros(len(E))
@@ -658,7 +659,7 @@ class ConstrainedQP:
         lam[upper] = np.where((x[i_hi] >= c.hi[i_hi] - tol_c) & (g[i_hi] <= 0), -g[i_hi], 0.0)
         S = lam > 0
         mu_in = np.zeros(c.A_in.shape[0])
-        partial, r, energy = self._gap_terms(f, c, x, point, E, val, S, lam, mu_in, g - f)
+        partial, r, energy = self._gap_terms(f, c, x, point, E, val, S, lam, mu_in, Hx)
         if not stop.gap_met(0, partial, r, max(abs(energy + offset), np.finfo(float).tiny), factor.solve):
             return None
         return _Column(point, 0, 0, True, self._kkt(f, c, point, E, val, S, lam, mu_in), False, gap=stop.gap)
