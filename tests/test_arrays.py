@@ -58,3 +58,20 @@ def test_run_starts_are_the_first_places_of_equal_runs():
     np.testing.assert_array_equal(starts, expected)
     np.testing.assert_array_equal(a[starts], np.unique(a))
     assert run_starts(np.zeros(0)).dtype == np.int64 and run_starts(np.zeros(0)).size == 0
+
+
+def test_runs_number_each_entry_by_its_run_of_equal_values():
+    from bbweights._arrays import run_starts, runs
+
+    rng = np.random.default_rng(9)
+    a = np.sort(rng.integers(0, 12, 50))
+    starts, labels = runs(a)
+    np.testing.assert_array_equal(starts, run_starts(a))
+    expected = np.searchsorted(np.unique(a), a)  # sorted: the k-th distinct value is the k-th run
+    np.testing.assert_array_equal(labels, expected)
+    np.testing.assert_array_equal(starts[labels], [np.flatnonzero(a == v)[0] for v in a])
+    # Unsorted input: runs of equal neighbours, not distinct values.
+    s, lab = runs([2, 2, 1, 2])
+    assert s.tolist() == [0, 2, 3] and lab.tolist() == [0, 0, 1, 2]
+    s, lab = runs(np.zeros(0))
+    assert s.dtype == lab.dtype == np.int64 and s.size == lab.size == 0

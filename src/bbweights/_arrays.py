@@ -124,6 +124,11 @@ def unique_rows(A, return_index: bool = False, return_inverse: bool = False, ret
     return (A[first], *([first] if return_index else []), *rest)
 
 
+def _run_heads(a: np.ndarray) -> np.ndarray:
+    """``(len(a),)`` bool: where a run of equal values in the 1-D ``a`` starts."""
+    return np.r_[True, a[1:] != a[:-1]] if len(a) else np.zeros(0, dtype=bool)
+
+
 def run_starts(a) -> np.ndarray:
     """Where each run of equal values in the 1-D ``a`` starts (sorted ``a``: each distinct value's first place).
 
@@ -132,10 +137,22 @@ def run_starts(a) -> np.ndarray:
     >>> run_starts([]).tolist()
     []
     """
-    a = np.asarray(a)
-    if not len(a):
-        return np.zeros(0, dtype=np.int64)
-    return np.flatnonzero(np.r_[True, a[1:] != a[:-1]])
+    return np.flatnonzero(_run_heads(np.asarray(a))).astype(np.int64, copy=False)
+
+
+def runs(a) -> tuple[np.ndarray, np.ndarray]:
+    """``(starts, labels)`` of the runs of equal values in the 1-D ``a``.
+
+    ``starts`` is :func:`run_starts`; ``labels (len(a),)`` numbers each
+    entry's run from 0, so that a per-run array (a ``reduceat`` over
+    ``starts``) is spread back over the entries as ``per_run[labels]``.
+
+    >>> starts, labels = runs([3, 3, 5, 7, 7, 7])
+    >>> starts.tolist(), labels.tolist()
+    ([0, 2, 3], [0, 0, 1, 2, 2, 2])
+    """
+    heads = _run_heads(np.asarray(a))
+    return np.flatnonzero(heads).astype(np.int64, copy=False), np.cumsum(heads, dtype=np.int64) - 1
 
 
 def concatenated_ranges(starts, counts) -> np.ndarray:

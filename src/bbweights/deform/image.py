@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._arrays import concatenated_ranges, unique_rows
+from .._arrays import concatenated_ranges, runs, unique_rows
 from ..errors import FormatError, InputError, RigError
 from ..rig import Rig
 
@@ -227,9 +227,8 @@ def composite_fragments(pixel: np.ndarray, colour: np.ndarray, priority: np.ndar
         return out
     order = many[np.lexsort((-many, -np.asarray(priority, dtype=float)[many], pixel[many]))]
     pix, col = pixel[order], colour[order]
-    first = np.concatenate([[True], pix[1:] != pix[:-1]])
-    group_start = np.maximum.accumulate(np.where(first, np.arange(len(pix)), 0))
-    rank = np.arange(len(pix)) - group_start
+    start, run = runs(pix)
+    rank = np.arange(len(pix)) - start[run]  # each fragment's place, front to back, among its pixel's
     transmit = np.ones(n_pixels)
     # A loop over depth layers (rarely more than two), each vectorised over pixels.
     for r in range(int(rank.max()) + 1):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .._arrays import concatenated_ranges, run_starts
+from .._arrays import concatenated_ranges, run_starts, runs
 
 
 def triangle_barycentric(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
@@ -160,9 +160,8 @@ def locate_in_simplices(V: np.ndarray, T: np.ndarray, X: np.ndarray, tol: float 
         worst = lam.min(axis=1)
         # Per query (owner runs are contiguous and in order): the largest smallest coordinate, then the
         # lowest simplex index among the candidates that reach it.
-        start = run_starts(owner)
+        start, run = runs(owner)
         best = np.fmax.reduceat(worst, start) if len(start) else worst[:0]  # fmax: a NaN loses, as in a sort
-        run = np.repeat(np.arange(len(start)), np.diff(np.r_[start, len(owner)]))
         at_best = np.where(worst == best[run], cand, np.iinfo(np.int64).max)
         lowest = np.minimum.reduceat(at_best, start) if len(start) else cand[:0]
         chosen = np.flatnonzero((at_best == lowest[run]) & (worst == best[run]))

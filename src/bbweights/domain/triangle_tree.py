@@ -26,7 +26,7 @@ import itertools
 
 import numpy as np
 
-from .._arrays import index_array, unique_rows
+from .._arrays import index_array, run_starts, runs, unique_rows
 from ..errors import InputError, MeshError
 from .inside import solid_angles, winding_number as exact_winding_number
 
@@ -834,10 +834,8 @@ class TriangleTree:
             lb = self._lower_bound2(qx, qy, qz, q, node)
             o = np.lexsort((lb, q))
             q, node, lb = q[o], node[o], lb[o]
-            head = np.ones(len(q), bool)
-            head[1:] = q[1:] != q[:-1]
-            start = np.flatnonzero(head)
-            rank = np.arange(len(q)) - np.repeat(start, np.diff(np.append(start, len(q))))
+            start, run = runs(q)
+            rank = np.arange(len(q)) - start[run]  # each pair's place among its query's
             for r in range(_ROUNDS + 1):
                 pick = np.flatnonzero(((rank == r) if r < _ROUNDS else (rank >= r)) & (lb <= np.take(bound, q)))
                 if len(pick):
@@ -848,10 +846,7 @@ class TriangleTree:
         d2, face, vw = self._closest_in_leaves(qx, qy, qz, q, leaf)
         # The best pair of each query: sort by (query, distance), keep each query's first.
         o = np.lexsort((d2, q))
-        qo = q[o]
-        head = np.ones(len(o), bool)
-        head[1:] = qo[1:] != qo[:-1]
-        o = o[head]
+        o = o[run_starts(q[o])]
         o = o[d2[o] < best[q[o]]]
         g = q[o]
         best[g], best_face[g], best_vw[g] = d2[o], face[o], vw[o]

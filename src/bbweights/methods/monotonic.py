@@ -26,7 +26,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from .._arrays import run_starts, unique_rows
+from .._arrays import runs, unique_rows
 from ..errors import ConvergenceError, InfeasibleError, InputError
 from ..fem import cotangent_laplacian
 from ..geometry import mesh_edges, neighbor_range
@@ -133,8 +133,7 @@ def steepest_pairs(V: np.ndarray, E: np.ndarray, U: np.ndarray, b: np.ndarray) -
     if not len(src):
         return [np.zeros((0, 2), np.int64) for _ in range(U.shape[1])]
     length = np.linalg.norm(V[dst] - V[src], axis=1)
-    starts = run_starts(src)
-    segment = np.cumsum(np.r_[False, src[1:] != src[:-1]])
+    starts, segment = runs(src)
     at = np.arange(len(src))[:, None]
     out = []
     for j0 in range(0, U.shape[1], PAIR_COLUMNS):
