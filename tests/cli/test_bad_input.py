@@ -216,6 +216,12 @@ def tetgen_help_switch(d):
     return [case.mesh, "--handles", case.rig, "--tetgen", "pq2Yh"], [r"--tetgen 'pq2Yh'"]
 
 
+def tetgen_with_a_carved_volume(d):
+    case = surface_case(d)
+    return ([case.mesh, "--handles", case.rig, "--domain", "volume", "--tetgen", "pq1.5Y"],
+            [r"--tetgen does not apply to --domain volume"])
+
+
 def malformed_ply(d):
     (d / "bad.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\nend_header\n0 0\n\xff\n")
     return [d / "bad.ply", "--handles", corner_rig(d)], [r"bad\.ply"]
@@ -309,7 +315,7 @@ CASES = [missing_mesh, missing_rig, unknown_extension, malformed_obj, malformed_
          malformed_tgf, tgf_edge_out_of_range, nan_coordinate, nan_joint, degenerate_triangle, inverted_tet,
          open_surface, point_outside_2d, point_outside_3d_surface, points_on_one_vertex, zero_length_bone,
          rig_without_joints, empty_rig_file, partition_of_unity_harmonic, raw_biharmonic, remesh_3d,
-         tetgen_switches_without_p, tetgen_help_switch, malformed_ply,
+         tetgen_switches_without_p, tetgen_help_switch, tetgen_with_a_carved_volume, malformed_ply,
          unknown_weights_format, tets_to_a_surface_format, volume_overwrites_the_mesh,
          volume_weights_are_the_output, plane_soup, line_soup, infinite_coordinate_3d, empty_mesh_file,
          rig_outside_a_soup, domain_for_a_2d_mesh, crossing_cage_mvc, crossing_cage_bbw, duplicated_triangle_2d]

@@ -389,6 +389,22 @@ def test_help_and_version():
     assert re.search(r"bbw, version \d", run("--version").stdout)
 
 
+@pytest.mark.parametrize("command", ["weights", "compare"])
+def test_meshing_options_default_to_the_librarys(command):
+    # The CLI spells its defaults out (importing bbweights.domain at start-up would cost time): they must
+    # stay those of MeshingOptions, which the library's own callers get.
+    from bbweights.domain import DOMAINS, MeshingOptions
+
+    import click
+
+    cmd = main.commands[command]
+    params, ctx = {p.name: p for p in cmd.params}, click.Context(cmd)
+    library = MeshingOptions()
+    for name in ("remesh", "switches", "samples_per_bone", "domain", "resolution"):
+        assert params[name].get_default(ctx) == getattr(library, name), name
+    assert tuple(params["domain"].type.choices) == DOMAINS
+
+
 @pytest.mark.slow
 def test_demo_writes_what_it_says(tmp_path):
     from matplotlib.image import imread

@@ -215,6 +215,8 @@ def test_an_unknown_method_is_a_usage_error_listing_the_methods(u_files):
     (["--figure", "{d}/f.jpg"], [r"\.jpg", r"\.png"]),
     (["--json", "{mesh}"], [r"input mesh"]),
     (["--json", "{d}/missing/r.json"], [r"does not exist"]),
+    (["--tetgen", "z"], [r"--tetgen 'z'", r"'p'"]),
+    (["--tetgen", "pq1.5Y", "--domain", "surface"], [r"--tetgen does not apply to --domain surface"]),
 ])
 def test_bad_options_fail_with_one_line_and_write_nothing(u_files, tmp_path, args, patterns):
     mesh, rig, _ = u_files

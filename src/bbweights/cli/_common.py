@@ -487,6 +487,48 @@ def domain_options(fn):
     return fn
 
 
+# TetGen's switches where --tetgen is not given: the library's, MeshingOptions.switches (a quality mesh,
+# radius-edge ratio at most 2, that keeps the surface's triangles), spelled out here since importing
+# bbweights.domain would lengthen every command's start-up.
+TETGEN_DEFAULT = "pq2Y"
+
+
+def meshing_options(fn):
+    """``--remesh``, ``--samples-per-bone``, ``--tetgen`` and :func:`domain_options`: how MESH becomes the domain.
+
+    For the commands that take any mesh (``bbw weights``, ``bbw compare``);
+    :func:`check_meshing_options` checks what they are given.
+    """
+    fn = domain_options(fn)
+    fn = click.option("--tetgen", "switches", default=TETGEN_DEFAULT, show_default=True,
+                      help="3-D surfaces: TetGen switches (p, q, a, Y, A, M, O, S, T, V, Q, C; 'p' required).")(fn)
+    fn = click.option("--samples-per-bone", type=click.IntRange(0, 1000), default=10, show_default=True,
+                      help="3-D surfaces: points embedded along each bone when tetrahedralizing.")(fn)
+    fn = click.option("--remesh", is_flag=True,
+                      help="2-D: re-triangulate around the handles, keeping the vertices.")(fn)
+    return fn
+
+
+def check_meshing_options(switches: str, domain: str) -> None:
+    """Refuse ``--tetgen`` switches that TetGen would refuse (or crash on), and ``--tetgen`` with a
+    ``--domain`` that TetGen does not make.
+
+    Raises
+    ------
+    InputError
+        Naming the option.
+    """
+    from ..domain import check_tetgen_switches
+    from ..errors import InputError
+
+    try:
+        check_tetgen_switches(switches)
+    except InputError as exc:
+        raise InputError(str(exc).replace("TetGen switches", "--tetgen", 1)) from None
+    if switches != TETGEN_DEFAULT and domain in ("volume", "surface"):
+        raise InputError(f"--tetgen does not apply to --domain {domain} (TetGen fills clean closed surfaces only)")
+
+
 def check_domain_options(data, mesh: str, domain: str, resolution) -> None:
     """Refuse ``--domain`` and ``--resolution`` for a mesh that is used as it is (2-D, or tetrahedra).
 

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import click
 
-from ._common import (MethodName, Reporter, StagedOutputs, about_file, check_domain_options, check_output_paths,
-                      domain_options, handle_errors, json_safe, quiet_option, read_shape_and_rig, write_text_file)
+from ._common import (MethodName, Reporter, StagedOutputs, about_file, check_domain_options, check_meshing_options,
+                      check_output_paths, handle_errors, json_safe, meshing_options, quiet_option, read_shape_and_rig,
+                      write_text_file)
 
 FIGURE_EXTENSIONS = (".png", ".pdf", ".svg")
 
@@ -99,12 +100,7 @@ def _rig_summary(rig) -> str:
               help="The handle the figure shows: N is weight column N, named 'handle N (...)' in figures "
                    "and reports (0-based, as the columns: point handles in joint order, then bones in edge "
                    "order; joints count from 0 too, where the .tgf file counts from 1). Default 0.")
-@click.option("--remesh", is_flag=True, help="2-D: re-triangulate around the handles, keeping the vertices.")
-@click.option("--samples-per-bone", type=click.IntRange(0, 1000), default=10, show_default=True,
-              help="3-D surfaces: points embedded along each bone when tetrahedralizing.")
-@click.option("--tetgen", "switches", default="pq2Y", show_default=True,
-              help="3-D surfaces: TetGen switches (p, q, a, Y, A, M, O, S, T, V, Q, C; 'p' required).")
-@domain_options
+@meshing_options
 @quiet_option
 @handle_errors
 def compare(mesh, rig_path, methods, json_path, figure_path, handle, remesh, samples_per_bone, switches, domain,
@@ -126,14 +122,11 @@ def compare(mesh, rig_path, methods, json_path, figure_path, handle, remesh, sam
       seconds             each method's own solve
     """
     from ..analysis import compare_methods
-    from ..domain import MeshingOptions, check_tetgen_switches
+    from ..domain import MeshingOptions
     from ..errors import InputError, MeshError, RigError
     from ..methods import get_method
 
-    try:
-        check_tetgen_switches(switches)
-    except InputError as exc:
-        raise InputError(str(exc).replace("TetGen switches", "--tetgen", 1)) from None
+    check_meshing_options(switches, domain)
     if handle is not None and not figure_path:
         raise InputError("--handle chooses the column --figure draws; give --figure too")
     if figure_path and Path(figure_path).suffix.lower() not in FIGURE_EXTENSIONS:
@@ -142,8 +135,6 @@ def compare(mesh, rig_path, methods, json_path, figure_path, handle, remesh, sam
                          f"{', '.join(FIGURE_EXTENSIONS)}")
     check_output_paths([("--json", json_path), ("--figure", figure_path)],
                        {mesh: "the input mesh", rig_path: "the rig file"})
-    if switches != "pq2Y" and domain in ("volume", "surface"):
-        raise InputError(f"--tetgen does not apply to --domain {domain} (TetGen fills clean closed surfaces only)")
     data, rig = read_shape_and_rig(mesh, rig_path, remesh)
     check_domain_options(data, mesh, domain, resolution)
     handle = 0 if handle is None else handle

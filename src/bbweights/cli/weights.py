@@ -6,9 +6,9 @@ from pathlib import Path
 
 import click
 
-from ._common import (MethodName, Reporter, StagedOutputs, about_file, check_domain_options, check_output_paths,
-                      domain_options, json_safe,
-                      handle_errors, quiet_option, read_shape_and_rig, write_text_file)
+from ._common import (MethodName, Reporter, StagedOutputs, about_file, check_domain_options, check_meshing_options,
+                      check_output_paths, handle_errors, json_safe, meshing_options, quiet_option, read_shape_and_rig,
+                      write_text_file)
 
 # What bbweights.io.write_matrix writes, by extension (the io layer has no public list of them).
 MATRIX_EXTENSIONS = (".csv", ".dmat", ".npy")
@@ -126,12 +126,7 @@ def _check_outputs(mesh: str, rig_path: str, output: str, volume: str | None, js
               help="Methods that take it (bbw): solve one coupled problem with sum_j w_j = 1 as a constraint.")
 @click.option("--raw", is_flag=True, help="Write the per-handle solutions before row normalization (with "
               "--constraints: solved per handle, the constraints holding in them).")
-@click.option("--remesh", is_flag=True, help="2-D: re-triangulate around the handles, keeping the vertices.")
-@click.option("--samples-per-bone", type=click.IntRange(0, 1000), default=10, show_default=True,
-              help="3-D surfaces: points embedded along each bone when tetrahedralizing.")
-@click.option("--tetgen", "switches", default="pq2Y", show_default=True,
-              help="3-D surfaces: TetGen switches (p, q, a, Y, A, M, O, S, T, V, Q, C; 'p' required).")
-@domain_options
+@meshing_options
 @click.option("--solver", type=click.Choice(["pdas", "clarabel", "osqp"]), default="pdas", show_default=True,
               help="bbw: QP solver (clarabel/osqp are slow references).")
 @click.option("--power", type=float, default=None,
@@ -204,15 +199,10 @@ def weights(mesh, rig_path, method, order, partition_of_unity, raw, remesh, samp
             # The constraints hold in what is written: with --raw the per-handle solutions, without it the
             # normalized weights, solved together (which --raw spares).
             options["normalize"] = False
-    from ..domain import MeshingOptions, check_tetgen_switches
+    from ..domain import MeshingOptions
 
-    try:
-        check_tetgen_switches(switches)
-    except InputError as exc:
-        raise InputError(str(exc).replace("TetGen switches", "--tetgen", 1)) from None
+    check_meshing_options(switches, domain)
     volume_weights = _check_outputs(mesh, rig_path, output, volume, json_path, constraints_path)
-    if switches != "pq2Y" and domain in ("volume", "surface"):
-        raise InputError(f"--tetgen does not apply to --domain {domain} (TetGen fills clean closed surfaces only)")
     data, rig = read_shape_and_rig(mesh, rig_path, remesh)
     check_domain_options(data, mesh, domain, resolution)
 
