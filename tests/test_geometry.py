@@ -39,7 +39,7 @@ def test_a_mesh_laplacian_reaches_its_connected_part():
     assert reached_vertices(L, [3, 6]).all()
 
 
-@pytest.mark.parametrize("m", [None, 1, 5])
+@pytest.mark.parametrize("m", [None, 1, 5, 19])  # 19: columns in three chunks, the last one short
 def test_neighbor_range_is_each_vertexs_neighbours_min_and_max(m):
     """Against a loop over the vertices, on random graphs with isolated vertices and repeated edges."""
     rng = np.random.default_rng(7 if m is None else m)

@@ -291,6 +291,11 @@ def connected_parts(T: np.ndarray, n: int) -> tuple[int, np.ndarray]:
     return int(count), label
 
 
+# Columns that neighbor_range reduces at once: its work array holds (2 edges, this many) values, which stays
+# in the processor's caches where all of a rig's columns at once would not.
+NEIGHBOR_COLUMNS = 8
+
+
 def neighbor_range(E: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Smallest and largest value among each vertex's edge neighbours, per column.
 
@@ -313,19 +318,23 @@ def neighbor_range(E: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray
     """
     E = np.asarray(E, dtype=np.int64).reshape(-1, 2)
     W = np.asarray(W)
+    cols = W[:, None] if W.ndim == 1 else W
     i = np.concatenate([E[:, 0], E[:, 1]])
     j = np.concatenate([E[:, 1], E[:, 0]])
-    lo = np.full(W.shape, np.inf)
-    hi = np.full(W.shape, -np.inf)
-    if not len(i):
-        return lo, hi
-    # Each vertex's neighbours side by side, reduced run by run (ufunc.at is several times slower).
-    order = np.argsort(i, kind="stable")
-    i, values = i[order], W[j[order]]
-    starts = run_starts(i)
-    lo[i[starts]] = np.minimum.reduceat(values, starts, axis=0)
-    hi[i[starts]] = np.maximum.reduceat(values, starts, axis=0)
-    return lo, hi
+    lo = np.full(cols.shape, np.inf)
+    hi = np.full(cols.shape, -np.inf)
+    if len(i):
+        # Each vertex's neighbours side by side, reduced run by run (ufunc.at is several times slower), a
+        # few columns at a time.
+        order = np.argsort(i, kind="stable")
+        i, j = i[order], j[order]
+        starts = run_starts(i)
+        at = i[starts]
+        for c in range(0, cols.shape[1], NEIGHBOR_COLUMNS):
+            values = cols[j, c:c + NEIGHBOR_COLUMNS]
+            lo[at, c:c + NEIGHBOR_COLUMNS] = np.minimum.reduceat(values, starts, axis=0)
+            hi[at, c:c + NEIGHBOR_COLUMNS] = np.maximum.reduceat(values, starts, axis=0)
+    return lo.reshape(W.shape), hi.reshape(W.shape)
 
 
 def reached_vertices(A, start: np.ndarray) -> np.ndarray:
