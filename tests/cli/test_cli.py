@@ -16,13 +16,14 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import click
 import igl
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
 from bbweights.cli import main
-from bbweights.domain import tetrahedralize_surface, triangulate_outline
+from bbweights.domain import DOMAINS, MeshingOptions, tetrahedralize_surface, triangulate_outline
 from bbweights.io import read_matrix, write_mesh, write_tgf
 from bbweights.rig import Rig
 
@@ -393,10 +394,6 @@ def test_help_and_version():
 def test_meshing_options_default_to_the_librarys(command):
     # The CLI spells its defaults out (importing bbweights.domain at start-up would cost time): they must
     # stay those of MeshingOptions, which the library's own callers get.
-    from bbweights.domain import DOMAINS, MeshingOptions
-
-    import click
-
     cmd = main.commands[command]
     params, ctx = {p.name: p for p in cmd.params}, click.Context(cmd)
     library = MeshingOptions()
