@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse.csgraph import connected_components, shortest_path
 
 from bbweights.fem import cotangent_laplacian
 from bbweights.geometry import mesh_edges, neighbor_range, reached_vertices
@@ -29,6 +29,17 @@ def test_reached_vertices_are_the_components_holding_a_start(s):
         _, label = connected_components(A, directed=False)
         expected = np.isin(label, label[start])  # isolated vertices are parts of their own
         np.testing.assert_array_equal(reached_vertices(A + A.T, start), expected)
+
+
+@pytest.mark.parametrize("rings", [0, 1, 3])
+def test_reached_vertices_within_rings_are_those_that_near_a_start(rings):
+    rng = np.random.default_rng(rings)
+    for trial in range(10):
+        n = int(rng.integers(20, 300))
+        A = _random_graph(rng, n, int(rng.integers(1, 2 * n)), 3, 2)
+        start = rng.choice(n, int(rng.integers(1, 4)), replace=False)
+        hops = shortest_path(A, directed=False, unweighted=True, indices=start).min(axis=0)
+        np.testing.assert_array_equal(reached_vertices(A + A.T, start, rings=rings), hops <= rings)
 
 
 def test_a_mesh_laplacian_reaches_its_connected_part():

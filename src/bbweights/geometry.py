@@ -337,11 +337,12 @@ def neighbor_range(E: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return lo.reshape(W.shape), hi.reshape(W.shape)
 
 
-def reached_vertices(A, start: np.ndarray) -> np.ndarray:
+def reached_vertices(A, start: np.ndarray, rings: int | None = None) -> np.ndarray:
     """(n,) bool: the vertices joined to any of ``start`` through the stored entries of ``A`` (``start`` included).
 
     A breadth-first search, one numpy pass per ring, over the graph of the
-    sparse ``A (n, n)`` (symmetric, e.g. a mesh's Laplacian). It tells
+    sparse ``A (n, n)`` (symmetric, e.g. a mesh's Laplacian), to the end or
+    for at most ``rings`` rings (0: ``start`` alone). It tells
     whether every part of a mesh holds a constrained vertex without
     ``scipy.sparse.csgraph``, whose import (it imports ``scipy.sparse.linalg``
     and ``scipy.linalg``) costs 60 ms, a tenth of a ``bbw weights`` run's
@@ -351,6 +352,9 @@ def reached_vertices(A, start: np.ndarray) -> np.ndarray:
     >>> A = sp.csr_matrix(np.array([[1, 1, 0, 0], [1, 1, 0, 0], [0, 0, 1, 1], [0, 0, 1, 1]]))
     >>> reached_vertices(A, np.array([1])).tolist()
     [True, True, False, False]
+    >>> P = sp.diags([1.0, 1.0], [-1, 1], shape=(5, 5), format="csr")  # a path
+    >>> reached_vertices(P, np.array([0]), rings=2).tolist()
+    [True, True, True, False, False]
     """
     import scipy.sparse as sp
 
@@ -359,7 +363,9 @@ def reached_vertices(A, start: np.ndarray) -> np.ndarray:
     reached = np.zeros(A.shape[0], dtype=bool)
     frontier = np.unique(np.asarray(start, dtype=np.int64))
     reached[frontier] = True
-    while frontier.size:
+    for _ in range(A.shape[0] if rings is None else int(rings)):
+        if not frontier.size:
+            break
         ring = nbr[concatenated_ranges(indptr[frontier], indptr[frontier + 1] - indptr[frontier])]
         ring = ring[~reached[ring]]
         reached[ring] = True

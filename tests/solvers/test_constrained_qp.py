@@ -8,6 +8,7 @@ import pytest
 import scipy.sparse as sp
 
 from bbweights.errors import InfeasibleError, InputError
+from bbweights.solvers.active_set import ActiveSetStop
 from bbweights.solvers.box_qp import BoxQP, BoxQPOptions
 from bbweights.solvers.constrained_qp import ConstrainedQP, ConstrainedQPOptions, LinearConstraints
 from bbweights.solvers.reference import solve_qp
@@ -414,3 +415,94 @@ def test_a_column_that_cycles_in_the_careful_rule_too_is_reported_as_cycled():
     assert r.status is QPStatus.CYCLED and "cycled" in r.message and r.iterations[0] < 300
     helped = ConstrainedQP(H, ConstrainedQPOptions(workers=1)).solve(f[:, None], c)
     assert helped.success and helped.fallbacks[0] and helped.duality_gap[0] <= 1e-9
+
+
+def local_support_problem(k: int = 41, radius: float = 5.0):
+    """A bounded-biharmonic-like column on a k x k grid whose weight lives on a small disc.
+
+    The centre node is a handle at 1, a dotted circle of ``radius`` handles at 0 (gaps between them), the
+    rest unknowns in ``[0, 1]``, each below its grid neighbours nearer the centre (order constraints).
+    Returns ``(H, f, constraints, d)``, ``d`` each unknown's distance to the centre.
+    """
+    g = np.arange(k) - k // 2
+    X, Y = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
+    d = np.hypot(X, Y)
+    D = sp.diags([-np.ones(k - 1), np.ones(k)], [-1, 0], shape=(k, k))
+    L1 = (D.T @ D).tocsr()
+    L = sp.kronsum(L1, L1).tocsr() + 1e-3 * sp.identity(k * k)
+    H_all = (L @ L).tocsr()
+    one = d == 0
+    fixed = one | ((np.abs(d - radius) < 0.5) & ((X + Y) % 3 == 0))
+    free = np.flatnonzero(~fixed)
+    at = np.full(k * k, -1)
+    at[free] = np.arange(len(free))
+    idx = np.arange(k * k).reshape(k, k)
+    pairs = np.concatenate([np.stack([idx[1:, :].ravel(), idx[:-1, :].ravel()], 1),
+                            np.stack([idx[:, 1:].ravel(), idx[:, :-1].ravel()], 1)])
+    pairs = np.concatenate([pairs, pairs[:, ::-1]])
+    pairs = pairs[(d[pairs[:, 0]] < d[pairs[:, 1]]) & ~fixed[pairs[:, 0]] & ~fixed[pairs[:, 1]]]
+    n = len(free)
+    H = H_all[free][:, free]
+    f = np.asarray(H_all[free][:, np.flatnonzero(one)].sum(axis=1)).ravel()
+    return H, f, LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=at[pairs]), d[free]
+
+
+def local_column(qp: ConstrainedQP, f, c: LinearConstraints, x0):
+    """The local start's column (the module's), or None where it does not apply."""
+    E, val = qp._edges(c)
+    o = qp.options
+    return qp._local_column(f, c, x0, E, val, 0.0, ActiveSetStop(o.max_iter, o.gap_tol, o.gap_bound),
+                            qp._full_factor())
+
+
+def test_a_local_start_is_certified_for_the_whole_problem():
+    """A start whose support is a small disc: solved on the disc's neighbourhood alone, certified as a whole."""
+    H, f, c, _ = local_support_problem()
+    x_box = BoxQP(H, BoxQPOptions(workers=1)).solve(f[:, None], 0.0, 1.0).x
+    assert np.mean(x_box > 0) < 0.1 and c.violation(x_box[:, 0]) > 1e-3  # local, and the order moves it
+    options = ConstrainedQPOptions(fallback=None, workers=1)
+    col = local_column(ConstrainedQP(H, options), f, c, x_box[:, 0])
+    assert col is not None and col.converged and col.gap <= options.gap_tol
+    ref = reference(H, f, c)
+    scale = abs(ref.objective[0])
+    local = ConstrainedQP(H, options).solve(f[:, None], c, x0=x_box)
+    whole = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1, local=False)).solve(f[:, None], c,
+                                                                                               x0=x_box)
+    for r in (local, whole):
+        assert r.success and r.max_violation <= 1e-11 and r.duality_gap[0] <= options.gap_tol
+        assert r.objective[0] - ref.objective[0] <= r.duality_gap[0] * scale + 1e-8 * scale
+        assert ref.objective[0] - r.objective[0] <= 1e-7 * scale  # Clarabel's own tolerance
+    x = local.x[:, 0]
+    assert np.all(x[c.order[:, 0]] >= x[c.order[:, 1]])
+    assert np.abs(x - ref.x[:, 0]).max() <= 1e-4
+
+
+def test_a_region_that_misses_the_optimum_hands_over_to_the_whole_problem():
+    """A start cut to the handle's neighbours: the region's answer fails the whole problem's test, and the
+    whole problem's steps, started from it, still reach Clarabel's optimum."""
+    H, f, c, d = local_support_problem()
+    x_box = BoxQP(H, BoxQPOptions(workers=1)).solve(f[:, None], 0.0, 1.0).x[:, 0]
+    x0 = np.where(d <= 1.5, x_box, 0.0)
+    options = ConstrainedQPOptions(fallback=None, workers=1)
+    col = local_column(ConstrainedQP(H, options), f, c, x0)
+    assert col is not None and not col.converged
+    ours = ConstrainedQP(H, options).solve(f[:, None], c, x0=x0[:, None])
+    ref = reference(H, f, c)
+    scale = abs(ref.objective[0])
+    assert ours.success and ours.duality_gap[0] <= options.gap_tol
+    assert abs(ours.objective[0] - ref.objective[0]) <= 1e-7 * scale
+
+
+def test_no_local_start_with_general_rows_or_a_large_region():
+    H, f, c, _ = local_support_problem()
+    qp = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1))
+    n = H.shape[0]
+    rows = LinearConstraints(lo=c.lo, hi=c.hi, order=c.order, A_in=sp.csr_matrix(np.ones((1, n))), b_in=[5.0])
+    x_box = BoxQP(H, BoxQPOptions(workers=1)).solve(f[:, None], 0.0, 1.0).x[:, 0]
+    assert local_column(qp, f, rows, x_box) is None
+    assert local_column(qp, f, c, np.full(n, 0.5)) is None  # every entry off its bound: the region is all
+
+
+def test_local_must_be_a_bool():
+    with pytest.raises(InputError, match="local"):
+        ConstrainedQPOptions(local=1)

@@ -15,24 +15,22 @@ Why this works fast: active order constraints (``x[u] = x[v]``) and bounds
 (``x[i] = lo[i]``) glue the unknowns into groups, free or fixed at a bound.
 A primal-dual active-set (PDAS) step is then an unconstrained problem in the
 group values, ``Z' H Z y = -Z'(H x_fixed + f)`` (``Z`` the 0/1 aggregation
-matrix), assembled from the free groups' rows alone
-(:class:`~.principal_blocks.PrincipalBlocks`) in ``H``'s fill-reducing order,
-each merged group in the place of its last member, and factored by CHOLMOD
-in that order; the few active general rows enter through their Schur
-complement. The order and bound multipliers solve ``C_S' lambda = r`` on the
-active graph; first its minimum-norm solution, ``(C_S' C_S) nu = r`` and
-``lambda = C_S nu``, factored in one fill-reducing order of the column's
-whole constraint graph.
+matrix), assembled from the free groups' rows alone (:class:`~.principal_blocks.PrincipalBlocks`)
+in ``H``'s fill-reducing order, each merged group in the place of its last
+member, and factored by CHOLMOD in that order; active general rows enter
+through their Schur complement. The multipliers solve ``C_S' lambda = r`` on
+the active graph: first its minimum-norm solution, ``(C_S' C_S) nu = r``,
+``lambda = C_S nu``, in one fill-reducing order of the column's constraint graph.
 
 Stopping tests, in this order at every step (test 1 also before the first, on
 a warm start with its bounds' multipliers: :meth:`ConstrainedQP._start_certificate`):
 
 1. **Certified gap.** The step's iterate, made feasible (:meth:`ConstrainedQP._feasible_point`:
-   clipped, then raised or lowered along the order constraints), has its
-   distance to the optimum bounded by ``p(feasible) - L(x) + 1/2 r'H^-1 r``
-   with the step's multipliers (signs clipped; weak duality). The column
-   stops with that point (every constraint to ``tol``, the order ones
-   exactly) once the bound is at most ``gap_tol`` of its energy.
+   clipped, then raised or lowered along the order constraints), is within
+   ``p(feasible) - L(x) + 1/2 r'H^-1 r`` of the optimum, with the step's
+   multipliers (signs clipped; weak duality). The column stops with that
+   point (constraints kept to ``tol``, order ones exactly) once that is at
+   most ``gap_tol`` of its energy.
 2. **Fixed point.** The active sets repeat: a KKT point (glued entries
    exactly equal, multipliers non-negative to ``tol`` in gradient units).
    ``gap_tol = 0`` stops only here.
@@ -48,23 +46,27 @@ minimum cut's constraints released (:mod:`~.multiplier_flow`). Its fixed
 point, if not certified, goes back to the sign rule. A cycle after that
 switches to the careful rule (only the most negative multiplier released per
 step); a cycle again, or the iteration cap, hands the column to Clarabel.
+A warm start mostly at its lower bounds is first solved on a neighbourhood
+of its support (:meth:`ConstrainedQP._local_column`), kept if it passes test 1.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InfeasibleError, InputError, SolverError
+from ..geometry import reached_vertices
 from .active_set import ActiveSetStop
 from .factorization import factorize
 from .multiplier_flow import flow_multipliers
 from .ordering import given_order
 from .parallel import column_workers, map_columns, should_probe
 from .principal_blocks import PrincipalBlocks
+from .restriction import RegionSolve, restrict
 from .result import QPResult, QPStatus, quadratic_objective, total_gap
 
 from ..progress import Progress
@@ -79,6 +81,11 @@ CLOSURE_ROUNDS = 64
 # added back at least CHURN_FRACTION of the constraints the step before released.
 CHURN_FRACTION = 0.25
 CHURN_STEPS = 3
+
+# The local start (ConstrainedQP._local_column): rings of H's graph around the start's support, and the
+# largest share of the unknowns its region may hold (a larger region spares little of a step's work).
+LOCAL_RINGS = 1
+LOCAL_FRACTION = 0.5
 
 
 def _graph_upper(a: np.ndarray, b: np.ndarray, diagonal: np.ndarray) -> sp.csr_matrix:
@@ -207,6 +214,10 @@ class ConstrainedQPOptions:
     gap_bound : bool
         Spare the gap's solve with ``H`` where a lower bound of the gap
         already exceeds ``gap_tol``; the steps are the same either way.
+    local : bool
+        Solve warm-started columns first on a neighbourhood of their start's
+        support (the module's local start); it needs ``gap_tol > 0``, the
+        test that certifies its answer for the whole problem.
     """
 
     max_iter: int = 300
@@ -216,8 +227,11 @@ class ConstrainedQPOptions:
     workers: int | None = None
     gap_tol: float = 5e-7
     gap_bound: bool = True
+    local: bool = True
 
     def __post_init__(self):
+        if not isinstance(self.local, bool):
+            raise InputError(f"ConstrainedQPOptions.local must be a bool, got {self.local!r}")
         if int(self.max_iter) < 1:
             raise InputError(f"ConstrainedQPOptions.max_iter must be at least 1, got {self.max_iter!r}")
         if not self.gap_tol >= 0:
@@ -247,6 +261,8 @@ class _Column:
     infeasible: bool = False
     gap: float = np.inf  # certified relative duality gap
     status: QPStatus = QPStatus.SOLVED  # where not converged: why
+    # Where an active-set step gave the answer: that step's x, active edges and multipliers.
+    duals: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 class ConstrainedQP:
@@ -489,17 +505,31 @@ class ConstrainedQP:
 
     # ---------------------------------------------------------- one column
     def _column(self, f: np.ndarray, c: LinearConstraints, x0: np.ndarray | None, offset: float = 0.0) -> _Column:
-        n, opt = self.n, self.options
+        opt = self.options
         E, val = self._edges(c)
-        xscale = max(1.0, float(np.abs(val).max(initial=0.0)))
-        tol_c = opt.tol * xscale
+        tol_c = opt.tol * max(1.0, float(np.abs(val).max(initial=0.0)))
         factor = self._full_factor()
         # Stopping test 1 (the module's); the sets' own tests are test 2 and the careful rule below.
         stop = ActiveSetStop(opt.max_iter, opt.gap_tol, opt.gap_bound) if opt.gap_tol > 0 and factor else None
+        local = None
         if x0 is not None and stop is not None:
             start = self._start_certificate(f, c, x0, E, val, tol_c, offset, stop, factor)
             if start is not None:
                 return start
+            local = self._local_column(f, c, x0, E, val, offset, stop, factor)
+            if local is not None and local.converged:
+                return local
+        col = self._active_set_column(f, c, x0 if local is None else local.x, offset, E, val, tol_c, stop)
+        if local is None:
+            return col
+        return replace(col, iterations=col.iterations + local.iterations,
+                       factorizations=col.factorizations + local.factorizations)
+
+    def _active_set_column(self, f, c: LinearConstraints, x0, offset: float, E, val, tol_c: float,
+                           stop: ActiveSetStop | None) -> _Column:
+        """The active-set steps of one column from ``x0`` (None: no constraint active), with the fallback."""
+        n, opt = self.n, self.options
+        factor = self._full_factor()
         order = self._multiplier_order(E)
         R_eq = np.ones(c.A_eq.shape[0], bool)
         is_bound = np.arange(len(E)) >= len(c.order)  # _edges puts the order constraints first
@@ -600,10 +630,10 @@ class ConstrainedQP:
             S, R_in = S_new, R_new
         if at_gap is not None:
             return _Column(at_gap, it, nfac, True, self._kkt(f, c, at_gap, E, val, S, lam, mu_in), False,
-                           gap=stop.gap)
+                           gap=stop.gap, duals=(x, S, lam))
         if converged:
             return _Column(x, it, nfac, True, self._kkt(f, c, x, E, val, S, lam, mu_in), False,
-                           gap=self._gap(f, c, x, E, val, S, lam, mu_in, offset))
+                           gap=self._gap(f, c, x, E, val, S, lam, mu_in, offset), duals=(x, S, lam))
         if opt.fallback is None:
             if x is None:
                 return _Column(np.clip(np.zeros(n), c.lo, c.hi), it, nfac, False, np.inf, False, status=why)
@@ -663,6 +693,103 @@ class ConstrainedQP:
         if not stop.gap_met(0, partial, r, max(abs(energy + offset), np.finfo(float).tiny), factor.solve):
             return None
         return _Column(point, 0, 0, True, self._kkt(f, c, point, E, val, S, lam, mu_in), False, gap=stop.gap)
+
+    def _local_column(self, f, c: LinearConstraints, x0, E, val, offset: float, stop: ActiveSetStop,
+                      factor) -> _Column | None:
+        """The column solved first on a neighbourhood of ``x0``'s support, the rest held at ``x0``.
+
+        The region is ``LOCAL_RINGS`` rings of ``H``'s graph around the
+        entries of ``x0`` (clipped) off their lower bounds and those where
+        ``f`` is not zero; the constraints that cross its boundary become
+        bounds (:func:`~.restriction.restrict`). The region's steps take their
+        blocks in ``H``'s fill-reducing order and measure their gap with
+        ``H``'s own factorization (:class:`~.restriction.RegionSolve`), so the
+        region's own matrix is never factored, and each step's work
+        (the multipliers' graph, the glued groups, the gap's terms) scales
+        with the region instead of ``n``. Its answer is then tested for the
+        whole problem (test 1 of the module): the region's multipliers, each
+        on the constraint it came from, and on every held entry at a bound
+        the share of the gradient that bound can take.
+
+        Returns None where it does not apply (``local`` off, general rows, a
+        region of more than ``LOCAL_FRACTION`` of the unknowns, or held
+        values that leave one of its unknowns no admissible value). Else a
+        column with the region's steps and factorizations, converged where
+        the whole problem's test passed; where not, its ``x`` (the region's
+        answer, or ``x0`` clipped where the region did not converge) starts
+        the whole problem's steps.
+        """
+        n, opt = self.n, self.options
+        if not opt.local or c.A_eq.shape[0] or c.A_in.shape[0]:
+            return None
+        x0 = np.clip(np.asarray(x0, dtype=float), c.lo, c.hi)
+        region = reached_vertices(self._absH, np.flatnonzero((x0 > c.lo) | (f != 0)), rings=LOCAL_RINGS)
+        k = int(np.count_nonzero(region))
+        if not k or k > LOCAL_FRACTION * n:
+            return None
+        part = restrict(c.lo, c.hi, c.order, x0, region)
+        if np.any(part.lo > part.hi):
+            return None
+        rows = part.rows
+        held = np.flatnonzero(~region & (x0 != 0))  # the held values that enter the region's problem
+        f_r = f[rows]
+        off_r = offset
+        if held.size:
+            H_held = self.H[held]
+            f_r = f_r + H_held[:, rows].T @ x0[held]
+            off_r += float(0.5 * x0[held] @ (H_held[:, held] @ x0[held]) + f[held] @ x0[held])
+        # The region's steps take their blocks in the whole matrix's order, and its gap is the whole
+        # problem's (RegionSolve): no factorization of the region's own matrix.
+        H_r = self.H[rows][:, rows]
+        sub = ConstrainedQP(H_r, replace(opt, workers=1, fallback=None, local=False))
+        sub._H_factor = RegionSolve(factor, rows, n)
+        rank = self._blocks.rank
+        if rank is not None:
+            rank_r = np.empty(k, dtype=np.int64)
+            rank_r[np.argsort(rank[rows])] = np.arange(k)
+            rank = rank_r
+        sub._blocks = PrincipalBlocks(H_r, rank)
+        col = sub._column(f_r, LinearConstraints(part.lo, part.hi, part.order), x0[rows], off_r)
+        nfac = col.factorizations
+
+        def whole(y):
+            out = x0.copy()
+            out[rows] = y
+            return out
+
+        if not col.converged or col.duals is None:
+            return _Column(whole(col.x) if col.converged else x0, col.iterations, nfac, False, np.inf, False,
+                           status=col.status)
+        x_r, S_r, lam_r = col.duals
+        # Each of the region's constraints as the whole problem's: _edges puts the order rows first, then
+        # the finite lower bounds, then the finite upper ones, in the unknowns' order.
+        p = len(c.order)
+        lo_at = p + np.cumsum(np.isfinite(c.lo)) - 1
+        hi_at = p + np.count_nonzero(np.isfinite(c.lo)) + np.cumsum(np.isfinite(c.hi)) - 1
+        il, ih = np.flatnonzero(np.isfinite(part.lo)), np.flatnonzero(np.isfinite(part.hi))
+        to_whole = np.concatenate([part.order_from,
+                                   np.where(part.lo_from[il] >= 0, part.lo_from[il], lo_at[rows[il]]),
+                                   np.where(part.hi_from[ih] >= 0, part.hi_from[ih], hi_at[rows[ih]])])
+        lam = np.zeros(len(E))
+        on = np.flatnonzero(S_r)
+        np.add.at(lam, to_whole[on], np.maximum(lam_r[on], 0.0))
+        x, point = whole(x_r), whole(col.x)
+        Hx = self.H @ x
+        mu_in = np.zeros(0)
+        r, _ = self._lagrangian_gradient(f, c, x, E, lam > 0, lam, mu_in, Hx)
+        # The held entries' bounds take what they can of the gradient: a lower bound its positive part.
+        out = ~region
+        at_lo = np.flatnonzero(out & (x0 <= c.lo) & np.isfinite(c.lo) & (r > 0))
+        at_hi = np.flatnonzero(out & (x0 >= c.hi) & np.isfinite(c.hi) & (r < 0))
+        lam[lo_at[at_lo]] += r[at_lo]
+        lam[hi_at[at_hi]] -= r[at_hi]
+        S = lam > 0
+        partial, r, energy = self._gap_terms(f, c, x, point, E, val, S, lam, mu_in, Hx)
+        if not stop.gap_met(col.iterations, partial, r, max(abs(energy + offset), np.finfo(float).tiny),
+                            factor.solve):
+            return _Column(point, col.iterations, nfac, False, np.inf, False, status=QPStatus.NUMERICAL_ERROR)
+        return _Column(point, col.iterations, nfac, True, self._kkt(f, c, point, E, val, S, lam, mu_in), False,
+                       gap=stop.gap, duals=(x, S, lam))
 
     def _lagrangian_gradient(self, f, c, x, E, S, lam, mu_in, Hx=None):
         """``H x + f`` plus the active edges' and rows' multipliers' terms: (gradient, equality multipliers).
