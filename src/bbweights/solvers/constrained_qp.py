@@ -215,9 +215,10 @@ class ConstrainedQPOptions:
         Spare the gap's solve with ``H`` where a lower bound of the gap
         already exceeds ``gap_tol``; the steps are the same either way.
     local : bool
-        Solve warm-started columns first on a neighbourhood of their start's
-        support (the module's local start); it needs ``gap_tol > 0``, the
-        test that certifies its answer for the whole problem.
+        Solve a warm-started column first on a neighbourhood of its start's
+        support where that is at most half the unknowns
+        (:meth:`ConstrainedQP._local_column`); only with ``gap_tol > 0``,
+        the test that certifies its answer for the whole problem.
     """
 
     max_iter: int = 300
@@ -306,7 +307,7 @@ class ConstrainedQP:
         self._order = given_order(order, self.n, self.options.linear_solver)
         self._absH = abs(self.H)
         self._H_factor = None  # H's factorization, for the duality gap (made once)
-        self._blocks = PrincipalBlocks(self.H, None)  # the steps' systems, in H's order once it is factored
+        self._blocks = None  # the steps' systems (PrincipalBlocks), in H's order once it is factored
 
     def _full_factor(self):
         """H's factorization (made once), or False where H does not factor (no gap is certified then)."""
@@ -317,6 +318,7 @@ class ConstrainedQP:
                 self._blocks = PrincipalBlocks(self.H, self._H_factor.rank())
             except SolverError:
                 self._H_factor = False
+                self._blocks = PrincipalBlocks(self.H, None)
         return self._H_factor
 
     # ------------------------------------------------------------ one step
