@@ -451,7 +451,7 @@ def local_column(qp: ConstrainedQP, f, c: LinearConstraints, x0):
     """The local start's column (the module's), or None where it does not apply."""
     E, val = qp._edges(c)
     o = qp.options
-    return qp._local_column(f, c, x0, E, val, 0.0, ActiveSetStop(o.max_iter, o.gap_tol, o.gap_bound),
+    return qp._local_column(f, c, x0, E, val, o.tol, 0.0, ActiveSetStop(o.max_iter, o.gap_tol, o.gap_bound),
                             qp._full_factor())
 
 
@@ -479,7 +479,7 @@ def test_a_local_start_is_certified_for_the_whole_problem():
 
 def test_a_region_that_misses_the_optimum_hands_over_to_the_whole_problem():
     """A start cut to the handle's neighbours: the region's answer fails the whole problem's test, and the
-    whole problem's steps, started from it, still reach Clarabel's optimum."""
+    whole problem's steps, started from the start as without the region, reach Clarabel's optimum."""
     H, f, c, d = local_support_problem()
     x_box = BoxQP(H, BoxQPOptions(workers=1)).solve(f[:, None], 0.0, 1.0).x[:, 0]
     x0 = np.where(d <= 1.5, x_box, 0.0)
@@ -491,6 +491,26 @@ def test_a_region_that_misses_the_optimum_hands_over_to_the_whole_problem():
     scale = abs(ref.objective[0])
     assert ours.success and ours.duality_gap[0] <= options.gap_tol
     assert abs(ours.objective[0] - ref.objective[0]) <= 1e-7 * scale
+
+
+def test_held_entries_that_break_a_constraint_between_them_hand_over():
+    """Two far entries, held at their bounds, break the order constraint between them: the region's answer
+    is no answer of the whole problem, whose steps then reach Clarabel's optimum."""
+    H, f, c, d = local_support_problem()
+    x_box = BoxQP(H, BoxQPOptions(workers=1)).solve(f[:, None], 0.0, 1.0).x[:, 0]  # zero far out
+    far = np.flatnonzero(d > 15)
+    pair = c.order[np.isin(c.order[:, 0], far) & np.isin(c.order[:, 1], far)][0]  # x[u] >= x[v]
+    lo = c.lo.copy()
+    lo[pair[1]] = 0.2  # v's lower bound lifts u too; the start holds both at their bounds, 0 and 0.2
+    c2 = LinearConstraints(lo=lo, hi=c.hi, order=c.order)
+    assert np.all(x_box[pair] == 0) and np.all(f[pair] == 0)
+    options = ConstrainedQPOptions(fallback=None, workers=1)
+    col = local_column(ConstrainedQP(H, options), f, c2, x_box)
+    assert col is not None and not col.converged
+    ours = ConstrainedQP(H, options).solve(f[:, None], c2, x0=x_box[:, None])
+    ref = reference(H, f, c2)
+    assert ours.success and ours.max_violation <= 1e-11
+    assert abs(ours.objective[0] - ref.objective[0]) <= 1e-7 * abs(ref.objective[0])
 
 
 def test_no_local_start_with_general_rows_or_a_large_region():

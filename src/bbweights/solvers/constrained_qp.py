@@ -518,7 +518,7 @@ class ConstrainedQP:
             start = self._start_certificate(f, c, x0, E, val, tol_c, offset, stop, factor)
             if start is not None:
                 return start
-            local = self._local_column(f, c, x0, E, val, offset, stop, factor)
+            local = self._local_column(f, c, x0, E, val, tol_c, offset, stop, factor)
             if local is not None and local.converged:
                 return local
         col = self._active_set_column(f, c, x0 if local is None else local.x, offset, E, val, tol_c, stop)
@@ -696,8 +696,8 @@ class ConstrainedQP:
             return None
         return _Column(point, 0, 0, True, self._kkt(f, c, point, E, val, S, lam, mu_in), False, gap=stop.gap)
 
-    def _local_column(self, f, c: LinearConstraints, x0, E, val, offset: float, stop: ActiveSetStop,
-                      factor) -> _Column | None:
+    def _local_column(self, f, c: LinearConstraints, x0, E, val, tol_c: float, offset: float,
+                      stop: ActiveSetStop, factor) -> _Column | None:
         """The column solved first on a neighbourhood of ``x0``'s support, the rest held at ``x0``.
 
         The region is ``LOCAL_RINGS`` rings of ``H``'s graph around the
@@ -709,17 +709,19 @@ class ConstrainedQP:
         region's own matrix is never factored, and each step's work
         (the multipliers' graph, the glued groups, the gap's terms) scales
         with the region instead of ``n``. Its answer is then tested for the
-        whole problem (test 1 of the module): the region's multipliers, each
-        on the constraint it came from, and on every held entry at a bound
-        the share of the gradient that bound can take.
+        whole problem (test 1 of the module), where it keeps every
+        constraint to ``tol_c`` (those between held entries too): the
+        region's multipliers, each on the constraint it came from, and on
+        every held entry at a bound the share of the gradient that bound can
+        take.
 
         Returns None where it does not apply (``local`` off, general rows, a
         region of more than ``LOCAL_FRACTION`` of the unknowns, or held
         values that leave one of its unknowns no admissible value). Else a
         column with the region's steps and factorizations, converged where
-        the whole problem's test passed; where not, its ``x`` (the region's
-        answer, or ``x0`` clipped where the region did not converge) starts
-        the whole problem's steps.
+        the whole problem's test passed; where not, its ``x`` is ``x0``
+        clipped, from which the whole problem's steps start as they would
+        without the region.
         """
         n, opt = self.n, self.options
         if not opt.local or c.A_eq.shape[0] or c.A_in.shape[0]:
@@ -759,9 +761,11 @@ class ConstrainedQP:
             out[rows] = y
             return out
 
+        # Where the region's answer is not the whole problem's, the whole problem starts from x0 as it would
+        # without the region: started from that answer instead, the steps can cycle.
+        handed_over = _Column(x0, col.iterations, nfac, False, np.inf, False, status=QPStatus.NUMERICAL_ERROR)
         if not col.converged or col.duals is None:
-            return _Column(whole(col.x) if col.converged else x0, col.iterations, nfac, False, np.inf, False,
-                           status=col.status)
+            return handed_over
         x_r, S_r, lam_r = col.duals
         # Each of the region's constraints as the whole problem's: _edges puts the order rows first, then
         # the finite lower bounds, then the finite upper ones, in the unknowns' order.
@@ -776,6 +780,8 @@ class ConstrainedQP:
         on = np.flatnonzero(S_r)
         np.add.at(lam, to_whole[on], np.maximum(lam_r[on], 0.0))
         x, point = whole(x_r), whole(col.x)
+        if c.violation(point) > tol_c:  # the held entries break a constraint between them
+            return handed_over
         Hx = self.H @ x
         mu_in = np.zeros(0)
         r, _ = self._lagrangian_gradient(f, c, x, E, lam > 0, lam, mu_in, Hx)
@@ -789,7 +795,7 @@ class ConstrainedQP:
         partial, r, energy = self._gap_terms(f, c, x, point, E, val, S, lam, mu_in, Hx)
         if not stop.gap_met(col.iterations, partial, r, max(abs(energy + offset), np.finfo(float).tiny),
                             factor.solve):
-            return _Column(point, col.iterations, nfac, False, np.inf, False, status=QPStatus.NUMERICAL_ERROR)
+            return handed_over
         return _Column(point, col.iterations, nfac, True, self._kkt(f, c, point, E, val, S, lam, mu_in), False,
                        gap=stop.gap, duals=(x, S, lam))
 
