@@ -204,6 +204,71 @@ def test_a_start_that_breaks_the_constraints_takes_steps():
     assert abs(ours.objective[0] - ref.objective[0]) <= 1e-6 * max(1.0, abs(ref.objective[0]))
 
 
+def reachable(n: int, order: np.ndarray) -> np.ndarray:
+    """``R[a, b]``: ``x[a] >= x[b]`` follows from the pairs ``(u, v)`` (``x[u] >= x[v]``), ``a == b`` included;
+    the transitive closure by repeated boolean products."""
+    R = np.eye(n, dtype=bool)
+    R[order[:, 0], order[:, 1]] = True
+    while True:
+        grown = (R.astype(np.int64) @ R.astype(np.int64)) > 0
+        if np.array_equal(grown, R):
+            return R
+        R = grown
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_warm_starts_are_the_closures_below_and_above(seed):
+    """From a start that breaks random order constraints (cycles among them), the region's start is the
+    greatest point below it that keeps them, the whole problem's the midpoint with the least point above:
+    each entry's lowest value among those that must be above it, and highest among those below."""
+    H, f, c = random_problem(seed, rows=False)
+    n = c.n
+    rng = np.random.default_rng(100 + seed)
+    x0 = rng.uniform(-1.5, 1.5, n)  # past both bounds in places
+    y0 = np.clip(x0, c.lo, c.hi)
+    R = reachable(n, c.order)
+    below = np.where(R, y0[:, None], np.inf).min(axis=0)  # min over a with x[a] >= x[b] forced
+    above = np.where(R, y0[None, :], -np.inf).max(axis=1)   # max over b with x[a] >= x[b] forced
+    assert np.all(below >= c.lo) and np.all(above <= c.hi)  # one lower bound for all: the closures keep it
+    x_local, x_whole = ConstrainedQP._warm_starts(x0, c, 1e-12)
+    np.testing.assert_array_equal(x_local, below)
+    np.testing.assert_allclose(x_whole, 0.5 * (below + above), rtol=0, atol=1e-15)
+    for y in (x_local, x_whole):
+        assert c.violation(y) <= 1e-15
+
+
+def test_warm_starts_keep_the_start_where_the_closures_break_a_bound_or_a_row():
+    """A lower bound the closure below breaks, or a general equality both would: the start is kept."""
+    n = 4
+    x0 = np.array([0.2, 0.6, 0.1, 0.5])
+    order = np.array([[0, 1]])  # x[0] >= x[1], broken by x0
+    free = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order)
+    x_local, x_whole = ConstrainedQP._warm_starts(x0, free, 1e-12)
+    np.testing.assert_array_equal(x_local, [0.2, 0.2, 0.1, 0.5])
+    np.testing.assert_array_equal(x_whole, [0.4, 0.4, 0.1, 0.5])
+    rows = LinearConstraints(lo=np.zeros(n), hi=np.ones(n), order=order, A_eq=sp.csr_matrix(np.ones((1, n))),
+                             b_eq=[x0.sum()])
+    x_local, x_whole = ConstrainedQP._warm_starts(x0, rows, 1e-12)
+    assert x_local is x0 and x_whole is x0
+    lifted = LinearConstraints(lo=np.array([0.0, 0.3, 0, 0]), hi=np.ones(n), order=order)  # x[1] >= 0.3 > x0[0]
+    x_local, x_whole = ConstrainedQP._warm_starts(x0, lifted, 1e-12)
+    assert x_local is x0 and x_whole is x0
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_problems_from_a_broken_start_match_clarabel(seed):
+    """Started from the bounds-alone optimum, which breaks the order constraints: Clarabel's optimum."""
+    H, f, c = random_problem(seed, rows=False)
+    x_box = BoxQP(H, BoxQPOptions(workers=1)).solve(f[:, None], c.lo, c.hi).x
+    ours = ConstrainedQP(H, ConstrainedQPOptions(fallback=None, workers=1)).solve(f[:, None], c, x0=x_box)
+    ref = reference(H, f, c)
+    assert ours.success, ours.message
+    energy = max(1.0, abs(ref.objective[0]))
+    assert ours.objective[0] - ref.objective[0] <= ours.duality_gap[0] * energy + 1e-7 * energy
+    assert ref.objective[0] - ours.objective[0] <= 1e-7 * energy
+    assert c.violation(ours.x[:, 0]) <= 1e-9
+
+
 def test_the_exact_stop_takes_no_start_certificate():
     """gap_tol = 0 stops only at a fixed point of the sets: a start that keeps every constraint still takes a step."""
     H, f, x_box, c = kept_order_problem(10, 0)

@@ -46,8 +46,8 @@ minimum cut's constraints released (:mod:`~.multiplier_flow`). Its fixed
 point, if not certified, goes back to the sign rule. A cycle after that
 switches to the careful rule (only the most negative multiplier released per
 step); a cycle again, or the iteration cap, hands the column to Clarabel.
-A warm start mostly at its lower bounds is first solved on a neighbourhood
-of its support (:meth:`ConstrainedQP._local_column`), kept if it passes test 1.
+A warm start test 1 does not stop is made feasible (:meth:`ConstrainedQP._warm_starts`); one mostly
+at its lower bounds is solved on a neighbourhood first (:meth:`ConstrainedQP._local_column`).
 """
 from __future__ import annotations
 
@@ -72,9 +72,10 @@ from .result import QPResult, QPStatus, quadratic_objective, total_gap
 from ..progress import Progress
 
 
-# Rounds of the order closure that makes a step's iterate feasible (ConstrainedQP._feasible_point): each
-# round moves the values one constraint further along the chains; near the optimum a step's violations
-# are local and settle in a few to a few tens of rounds.
+# Rounds of the order closure (_order_closure) that makes a step's iterate feasible
+# (ConstrainedQP._feasible_point) and a warm start's starts (ConstrainedQP._warm_starts): each round moves
+# the values one constraint further along the chains; near the optimum a step's violations are local and
+# settle in a few to a few tens of rounds, the shared cases' bounded weights in 2 to 38.
 CLOSURE_ROUNDS = 64
 
 # When the flow rule takes over from the sign rule (ConstrainedQP._column): after CHURN_STEPS steps that each
@@ -86,6 +87,29 @@ CHURN_STEPS = 3
 # largest share of the unknowns its region may hold (a larger region spares little of a step's work).
 LOCAL_RINGS = 1
 LOCAL_FRACTION = 0.5
+
+
+def _order_closure(y0: np.ndarray, order: np.ndarray, raising: bool) -> np.ndarray | None:
+    """The least point above ``y0`` (``raising``) or the greatest below it with ``y[u] >= y[v]`` for every pair.
+
+    Raising sets ``y[u] = max(y[u], y[v])``, lowering ``y[v] = min(y[v], y[u])``,
+    on every broken pair ``(u, v)`` of ``order (p, 2)``, round after round;
+    None where that does not settle within :data:`CLOSURE_ROUNDS` rounds.
+    Bounds are not looked at: the caller checks them.
+    """
+    y = y0.copy()
+    if not len(order):
+        return y
+    u, v = order[:, 0], order[:, 1]
+    for _ in range(CLOSURE_ROUNDS):
+        bad = np.flatnonzero(y[u] < y[v])
+        if not bad.size:
+            return y
+        if raising:
+            np.maximum.at(y, u[bad], y[v[bad]])
+        else:
+            np.minimum.at(y, v[bad], y[u[bad]])
+    return y if not np.any(y[u] < y[v]) else None
 
 
 def _graph_upper(a: np.ndarray, b: np.ndarray, diagonal: np.ndarray) -> sp.csr_matrix:
@@ -518,10 +542,14 @@ class ConstrainedQP:
             start = self._start_certificate(f, c, x0, E, val, tol_c, offset, stop, factor)
             if start is not None:
                 return start
-            local = self._local_column(f, c, x0, E, val, tol_c, offset, stop, factor)
+        x_local = x_whole = x0
+        if x0 is not None:
+            x_local, x_whole = self._warm_starts(x0, c, tol_c)
+        if x0 is not None and stop is not None:
+            local = self._local_column(f, c, x_local, E, val, tol_c, offset, stop, factor)
             if local is not None and local.converged:
                 return local
-        col = self._active_set_column(f, c, x0 if local is None else local.x, offset, E, val, tol_c, stop)
+        col = self._active_set_column(f, c, x_whole, offset, E, val, tol_c, stop)
         if local is None:
             return col
         return replace(col, iterations=col.iterations + local.iterations,
@@ -882,24 +910,36 @@ class ConstrainedQP:
         leaves a constraint broken by more than ``tol``.
         """
         y0 = np.clip(x, c.lo, c.hi)
-        if not len(c.order):
-            return y0 if c.violation(y0) <= tol else None
-        u, v = c.order[:, 0], c.order[:, 1]
         for raising in (True, False):
-            y = y0.copy()
-            for _ in range(CLOSURE_ROUNDS):
-                bad = np.flatnonzero(y[u] < y[v])
-                if not bad.size:
-                    break
-                if raising:
-                    np.maximum.at(y, u[bad], y[v[bad]])
-                else:
-                    np.minimum.at(y, v[bad], y[u[bad]])
-            else:
-                continue
-            if c.violation(y) <= tol:
+            y = _order_closure(y0, c.order, raising)
+            if y is not None and c.violation(y) <= tol:
                 return y
         return None
+
+    @staticmethod
+    def _warm_starts(x0, c: LinearConstraints, tol: float) -> tuple[np.ndarray, np.ndarray]:
+        """The starts made from the warm start ``x0``: ``(for the region, for the whole problem)``.
+
+        From ``x0`` clipped, the greatest point below it and the least point
+        above it that keep the order constraints (:func:`_order_closure`).
+        The region's start (:meth:`_local_column`) is the one below: where
+        ``x0`` breaks the order constraints in tails that should have reached
+        their lower bound, those entries start on it, so its support, which
+        sets the region, is nearer the optimum's. The whole problem's start
+        is the midpoint of the two (feasible: the constraints are convex),
+        whose active constraints (:meth:`_active_set_column`: those it holds
+        with equality) are those both points glue, not either one's
+        plateaus. Either start is ``x0`` where its points do not settle or
+        break a constraint (a bound, or a general row) by more than ``tol``.
+        """
+        y0 = np.clip(x0, c.lo, c.hi)
+        below = _order_closure(y0, c.order, raising=False)
+        above = _order_closure(y0, c.order, raising=True)
+        if below is None or c.violation(below) > tol:
+            return x0, x0
+        if above is None or c.violation(above) > tol:
+            return below, x0
+        return below, 0.5 * (below + above)
 
     # ------------------------------------------------------------- public
     def solve(self, F: np.ndarray, constraints, x0: np.ndarray | None = None,
@@ -913,9 +953,10 @@ class ConstrainedQP:
         constraints : LinearConstraints or sequence of m of them
             One constraint set for all columns, or one per column.
         x0 : (n, m) float or None
-            Warm start: the constraints it satisfies with equality (or
-            violates) start active. None starts with none active (the first
-            step is the unconstrained minimizer).
+            Warm start: returned where test 1 certifies it; else made
+            feasible (:meth:`_warm_starts`), and the constraints that point
+            holds with equality start active. None starts with none active
+            (the first step is the unconstrained minimizer).
         progress : callable(done, total, message) or None
         offset : float or (m,) float
             Constant added to each column's objective (the energy of the fixed
