@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bbweights.analysis import spurious_extrema  # noqa: E402
 from bbweights.methods import (WeightProblem, biharmonic_weights, bounded_biharmonic_weights,  # noqa: E402
                                monotonic_weights)
-from tests.conftest import case_domain, shared_cases  # noqa: E402
+from tests.conftest import case_domain, case_names, shared_cases  # noqa: E402
 
 
 def main() -> None:
@@ -41,7 +41,10 @@ def main() -> None:
     cases = shared_cases()
     if not cases:
         sys.exit("../shared/data/cases.json is absent: nothing to measure")
-    names = args.cases or list(cases)
+    try:
+        names = case_names(args.cases)
+    except ValueError as e:
+        sys.exit(str(e))
     print(f"{'case':20s} {'verts':>6s} {'handles':>7s} {'method':10s} {'seconds':>8s} {'ratio':>6s} {'raw extrema':>11s} "
           f"{'normalized':>10s} {'energy':>10s} {'KKT':>8s} {'gap':>8s} {'fallbacks':>9s}")
     for name in names:

@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bbweights.methods import WeightProblem, bounded_biharmonic_weights  # noqa: E402
-from tests.conftest import case_domain, shared_cases  # noqa: E402
+from tests.conftest import case_domain, case_names, shared_cases  # noqa: E402
 
 CHILD = r"""
 import json, sys, time
@@ -68,9 +68,13 @@ def main() -> None:
     cases = shared_cases()
     if not cases:
         sys.exit("../shared/data/cases.json is absent: nothing to measure")
+    try:
+        names = case_names(args.cases)
+    except ValueError as e:
+        sys.exit(str(e))
     print(f"{'case':20s} {'verts':>6s} {'handles':>7s} {'per-handle s':>12s} {'coupled s':>9s} {'clarabel s':>10s} "
           f"{'clarabel/coupled':>16s} {'coupled/per-handle':>18s} {'energy gap':>10s} {'row-sum err':>11s}")
-    for name in args.cases or list(cases):
+    for name in names:
         domain, cond = case_domain(name)
         V, T = domain.vertices, domain.elements
         P = WeightProblem.build(V, T, cond.b, cond.bc, order=2)

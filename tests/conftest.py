@@ -31,6 +31,20 @@ def shared_cases() -> dict:
     return json.loads(path.read_text()) if path.exists() else {}
 
 
+def case_names(requested: list[str] | None = None) -> list[str]:
+    """The shared cases' names (all where ``requested`` is None), each checked against cases.json.
+
+    Raises ValueError for a name that is not a case, naming the known ones (none where the data is absent).
+    """
+    known = list(shared_cases())
+    names = known if requested is None else list(requested)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ValueError(f"unknown case{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}; known: "
+                         + (", ".join(known) if known else f"none ({DATA / 'cases.json'} is absent)"))
+    return names
+
+
 @lru_cache(maxsize=None)
 def case_domain(name: str):
     """(Domain, BoundaryConditions) of a shared case, built by our pipeline's own stages."""

@@ -7,14 +7,18 @@ one within 1e-12; every handle has weight 1 on its own vertices.
 """
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from bbweights.methods import WeightProblem
 from bbweights.pipeline import compute_weights
-from tests.conftest import DATA, as_igl, igl_or_skip, require_data, shared_cases
+from tests.conftest import DATA, as_igl, case_names, igl_or_skip, require_data, shared_cases
 
 CASES = sorted(shared_cases()) or ["(shared data absent)"]
 # libigl solves each handle's column on its own (it ignores partition of unity), so the oracle may run on a
@@ -82,3 +86,23 @@ def test_case_against_libigl(name):
     ours, theirs = problem.energy(raw[:, cols]), problem.energy(W_igl)
     assert np.all(ours <= theirs * (1 + 1e-6)), (ours - theirs) / theirs
     assert rw.weights.shape == (dom.n_input, rig.n_handles)
+
+
+def test_case_names_are_checked_against_cases_json():
+    path = DATA / "cases.json"
+    known = list(json.loads(path.read_text())) if path.exists() else []
+    assert case_names() == known
+    assert case_names(known[:1]) == known[:1]
+    with pytest.raises(ValueError, match="unknown cases nope, woody; known: ") as err:
+        case_names(["nope", *known[:1], "woody"])
+    assert all(name in str(err.value) for name in known)
+
+
+@pytest.mark.parametrize("script", ["monotonic_vs_bbw.py", "pou_vs_clarabel.py"])
+def test_benchmarks_refuse_an_unknown_case_by_name(script):
+    require_data("cases.json")
+    root = Path(__file__).resolve().parents[1]
+    run = subprocess.run([sys.executable, str(root / "benchmarks" / script), "--cases", "woody-points"],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1 and run.stdout == ""
+    assert "unknown case woody-points; known: " in run.stderr and "woody-points-2d" in run.stderr
