@@ -748,8 +748,8 @@ class ConstrainedQP:
         values that leave one of its unknowns no admissible value). Else a
         column with the region's steps and factorizations, converged where
         the whole problem's test passed; where not, its ``x`` is ``x0``
-        clipped, from which the whole problem's steps start as they would
-        without the region.
+        clipped, and the whole problem's steps start from the caller's start
+        for them (:meth:`_warm_starts`), as they would without the region.
         """
         n, opt = self.n, self.options
         if not opt.local or c.A_eq.shape[0] or c.A_in.shape[0]:
