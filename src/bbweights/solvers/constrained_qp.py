@@ -453,10 +453,7 @@ class ConstrainedQP:
         y = np.zeros(g)
         mu = np.zeros(int(R_eq.sum() + R_in_act.sum()))
         if g:
-            # Refined only where a fixed point of the sets is the stop (gap_tol = 0) or general rows enter:
-            # elsewhere the certified gap sees any error that matters.
-            refine = int(self.options.gap_tol == 0 or general)
-            fac = factorize(Hr, backend=self.options.linear_solver, mode="supernodal", upper=True, refine=refine,
+            fac = factorize(Hr, backend=self.options.linear_solver, mode="supernodal", upper=True,
                             natural_order=self._blocks.rank is not None, postordered=g == len(idx))
             y = fac.solve(-fr)
             if general:
