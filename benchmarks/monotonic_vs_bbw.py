@@ -42,7 +42,7 @@ def main() -> None:
     if not cases:
         sys.exit("../shared/data/cases.json is absent: nothing to measure")
     try:
-        names = case_names(args.cases)
+        names = case_names(args.cases or None)  # --cases with no names: all of them, as before
     except ValueError as e:
         sys.exit(str(e))
     print(f"{'case':20s} {'verts':>6s} {'handles':>7s} {'method':10s} {'seconds':>8s} {'ratio':>6s} {'raw extrema':>11s} "

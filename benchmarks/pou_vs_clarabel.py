@@ -69,7 +69,7 @@ def main() -> None:
     if not cases:
         sys.exit("../shared/data/cases.json is absent: nothing to measure")
     try:
-        names = case_names(args.cases)
+        names = case_names(args.cases or None)  # --cases with no names: all of them, as before
     except ValueError as e:
         sys.exit(str(e))
     print(f"{'case':20s} {'verts':>6s} {'handles':>7s} {'per-handle s':>12s} {'coupled s':>9s} {'clarabel s':>10s} "
