@@ -38,8 +38,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.repeat < 1:
         sys.exit("--repeat must be at least 1")
-    cases = shared_cases()
-    if not cases:
+    if not shared_cases():
         sys.exit("../shared/data/cases.json is absent: nothing to measure")
     try:
         names = case_names(args.cases or None)  # --cases with no names: all of them, as before

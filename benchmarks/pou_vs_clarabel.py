@@ -65,8 +65,7 @@ def main() -> None:
     ap.add_argument("--cases", nargs="*", default=None)
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds allowed to each Clarabel solve")
     args = ap.parse_args()
-    cases = shared_cases()
-    if not cases:
+    if not shared_cases():
         sys.exit("../shared/data/cases.json is absent: nothing to measure")
     try:
         names = case_names(args.cases or None)  # --cases with no names: all of them, as before

@@ -538,17 +538,17 @@ class ConstrainedQP:
         # Stopping test 1 (the module's); the sets' own tests are test 2 and the careful rule below.
         stop = ActiveSetStop(opt.max_iter, opt.gap_tol, opt.gap_bound) if opt.gap_tol > 0 and factor else None
         local = None
-        if x0 is not None and stop is not None:
-            start = self._start_certificate(f, c, x0, E, val, tol_c, offset, stop, factor)
-            if start is not None:
-                return start
-        x_local = x_whole = x0
+        x_whole = x0
         if x0 is not None:
+            if stop is not None:
+                start = self._start_certificate(f, c, x0, E, val, tol_c, offset, stop, factor)
+                if start is not None:
+                    return start
             x_local, x_whole = self._warm_starts(x0, c, tol_c)
-        if x0 is not None and stop is not None:
-            local = self._local_column(f, c, x_local, E, val, tol_c, offset, stop, factor)
-            if local is not None and local.converged:
-                return local
+            if stop is not None:
+                local = self._local_column(f, c, x_local, E, val, tol_c, offset, stop, factor)
+                if local is not None and local.converged:
+                    return local
         col = self._active_set_column(f, c, x_whole, offset, E, val, tol_c, stop)
         if local is None:
             return col
@@ -789,8 +789,8 @@ class ConstrainedQP:
             out[rows] = y
             return out
 
-        # Where the region's answer is not the whole problem's, the whole problem starts from x0 as it would
-        # without the region: started from that answer instead, the steps can cycle.
+        # Where the region's answer is not the whole problem's, the caller starts the whole problem's steps
+        # from its own start, as without the region: started from that answer instead, they can cycle.
         handed_over = _Column(x0, col.iterations, nfac, False, np.inf, False, status=QPStatus.NUMERICAL_ERROR)
         if not col.converged or col.duals is None:
             return handed_over
