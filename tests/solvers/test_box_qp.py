@@ -249,19 +249,18 @@ def test_a_block_takes_the_route_its_operation_count_says_whichever_is_tried_fir
     q = BoxQP(P.H, BoxQPOptions(workers=1), laplacian=P.laplacian)
     q._full_factor()
     n = q.n
-    idx, A = q._blocks.take(np.ones(n, dtype=bool))
-    _, upper = q._blocks.take(np.ones(n, dtype=bool), upper=True)
+    free = np.ones(n, dtype=bool)
+    free[::7] = False  # a proper block
+    idx, A = q._blocks.take(free)
     flops = cholmod.Factor(A, np.arange(len(idx)), simplicial=False).flops
     rhs = -P.F[idx, 0]
     exact = np.linalg.solve(A.toarray(), rhs)
     for threshold, cg_expected in ((flops / 100, True), (flops * 100, False)):
         q.options = BoxQPOptions(workers=1, pcg_min_rows=0, pcg_min_flops=threshold, pcg_rtol_loose=1e-11)
         for by_cg in (False, True):
-            for block, is_upper in ((A, False), (upper, True)):  # the whole block or its upper triangle
-                x, nfac, cg, loose, took_cg = q._solve_block(idx, block, rhs, np.zeros(len(idx)), 1e-11, by_cg,
-                                                             upper=is_upper)
-                assert took_cg == cg_expected and (cg > 0) == cg_expected and nfac == 1 and not loose
-                np.testing.assert_allclose(x, exact, rtol=1e-7, atol=1e-9 * np.abs(exact).max())
+            x, nfac, cg, loose, took_cg = q._solve_block(free, idx, rhs, np.zeros(len(idx)), 1e-11, by_cg)
+            assert took_cg == cg_expected and (cg > 0) == cg_expected and nfac == 1 and not loose
+            np.testing.assert_allclose(x, exact, rtol=1e-7, atol=1e-9 * np.abs(exact).max())
 
 
 def test_laplacian_splitting_of_the_wrong_shape_is_refused():

@@ -150,6 +150,30 @@ def test_a_dropped_factor_gives_its_memory_back():
     assert common.memory_inuse == before
 
 
+def test_a_block_taken_by_cholmod_keeps_only_its_factor():
+    # CHOLMOD's copy of the block is freed once it is factored: the factor holds what the same block's factor
+    # made from scipy's copy holds, and nothing once it is dropped.
+    A = wide_spd_block()
+    n = A.shape[0]
+    source = direct.BlockSource(sp.triu(A, format="csr"))
+    rows = np.arange(0, n, 2)
+    source.factor(rows).solve(np.ones(rows.size))  # the thread's workspace, made first (as above)
+    _, common = direct._common()
+    before = common.memory_inuse
+    f = source.factor(rows)
+    held = common.memory_inuse - before
+    expected = direct.Factor(sp.csr_matrix(A[rows][:, rows]), None, simplicial=False, as_is=True)
+    assert held > 0 and common.memory_inuse - before == 2 * held
+    b = np.arange(rows.size, dtype=float)
+    np.testing.assert_array_equal(f.solve(b), expected.solve(b))  # the same factor, bit for bit
+    np.testing.assert_allclose(f.solve(b), np.linalg.solve(A.toarray()[np.ix_(rows, rows)], b), rtol=1e-8)
+    del f, expected
+    assert common.memory_inuse == before
+    with pytest.raises(direct.Declined):
+        source.factor(rows, max_flops=0.0)
+    assert common.memory_inuse == before
+
+
 @pytest.mark.parametrize("simplicial", [True, False])
 def test_an_indefinite_matrix_is_refused_in_either_mode(simplicial):
     A = wide_spd_block().tolil()

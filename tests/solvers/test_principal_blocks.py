@@ -74,3 +74,52 @@ def test_upper_blocks_are_the_upper_triangles_of_the_blocks(with_rank):
     np.testing.assert_array_equal(cols_u, cols)
     np.testing.assert_array_equal(B_u.toarray(), np.triu(B.toarray()))
     assert B_u.has_canonical_format
+
+
+@pytest.mark.parametrize("with_rank", [True, False])
+def test_a_blocks_factorization_solves_that_block(with_rank, cholmod_path):  # noqa: F811
+    from bbweights.solvers import cholmod as direct
+
+    blocks, masks = blocks_and_masks(13, with_rank, [0.3, 0.8, 1.0, 0.0])  # an empty block among them
+    rng = np.random.default_rng(2)
+    for c in range(masks.shape[1]):
+        idx, fac = blocks.factor(masks[:, c])
+        idx_t, sub = blocks.take(masks[:, c])
+        np.testing.assert_array_equal(idx, idx_t)
+        # CHOLMOD took the block itself where it is called directly and the order is known: no scipy block.
+        by_cholmod = with_rank and cholmod_path == "direct"
+        assert (fac._A is None) == by_cholmod and fac.refine == 0
+        if idx.size:
+            assert fac.mode == "supernodal"
+            assert isinstance(fac._cholmod, direct.Factor) == (cholmod_path == "direct")
+        b = rng.standard_normal(idx.size)
+        dense = sub.toarray()
+        x = fac.solve(b)
+        np.testing.assert_allclose(x, np.linalg.solve(dense, b) if idx.size else b, rtol=1e-6,
+                                   atol=1e-9 * np.abs(x).max(initial=1.0))
+        # Its matrix, made where it is asked for: the block's upper triangle, and products with the whole block.
+        np.testing.assert_array_equal(fac.A.toarray(), np.triu(dense))
+        np.testing.assert_allclose(fac.product(b), dense @ b, rtol=1e-12, atol=1e-12 * np.abs(dense).max(initial=1.0))
+
+
+def test_a_block_past_the_asked_operation_count_is_declined(cholmod_path):  # noqa: F811
+    blocks, masks = blocks_and_masks(14, True, [0.7])
+    idx, fac = blocks.factor(masks[:, 0], max_flops=0.0)
+    assert idx.size and (fac is None) == (cholmod_path == "direct")  # through cvxopt there is no count
+    assert blocks.factor(masks[:, 0], max_flops=1e300)[1] is not None
+
+
+def test_an_indefinite_block_is_refused_and_the_others_factor(cholmod_path):  # noqa: F811
+    from bbweights.errors import SolverError
+
+    A = biharmonic_block().tolil()
+    A[3, 3] = -1.0
+    n = A.shape[0]
+    blocks = PrincipalBlocks(sp.csr_matrix(A), np.random.default_rng(5).permutation(n))
+    mask = np.ones(n, dtype=bool)
+    with pytest.raises(SolverError, match="not positive definite"):
+        blocks.factor(mask)
+    mask[3] = False
+    idx, fac = blocks.factor(mask)
+    b = np.ones(idx.size)
+    np.testing.assert_allclose(fac.solve(b), np.linalg.solve(A.toarray()[np.ix_(idx, idx)], b), rtol=1e-6)

@@ -60,7 +60,7 @@ from .factorization import SIMPLICIAL_MAX_ROW_NNZ, factorize, predicted_factor
 from .held_entries import HeldEntries
 from .ordering import given_order, nested_dissection
 from .principal_blocks import PrincipalBlocks
-from .symmetric import symmetric_from_upper
+from .sparse_rows import SparseRows
 from .parallel import ColumnSteps, column_workers, map_columns, should_probe
 from .active_set import ActiveSetStop, Stop
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective, total_gap
@@ -230,6 +230,7 @@ class BoxQP:
         self.options = options or BoxQPOptions()
         self._order = given_order(order, self.n, self.options.linear_solver)
         self.diagonal = self.H.diagonal()
+        self._rows = SparseRows(self.H)  # products with the rows of the entries off zero
         if np.any(self.diagonal <= 0):
             raise ValueError("H must have a positive diagonal (it must be positive definite)")
         self._factor = None
@@ -295,7 +296,7 @@ class BoxQP:
         if moved.any():
             dx = xc - x
             m = np.flatnonzero(moved)  # few entries: dx'H dx from their rows of H alone
-            primal = 0.5 * (xHx + 2 * dx @ (g - f) + dx[m] @ (self.H[m] @ dx)) + f @ xc
+            primal = 0.5 * (xHx + 2 * dx @ (g - f) + self._rows.quadratic(m, dx)) + f @ xc
         else:
             primal = 0.5 * xHx + f @ xc
         dual_rest = (-0.5 * xHx + x @ delta + lam[np.isfinite(lo)] @ lo[np.isfinite(lo)]
@@ -312,13 +313,13 @@ class BoxQP:
         return (self._laplacian is not None and rows >= self.options.pcg_min_rows
                 and self.H.nnz > SIMPLICIAL_MAX_ROW_NNZ * self.n)
 
-    def _solve_block(self, idx, A, rhs, guess, rtol, by_cg=False, upper=False):
+    def _solve_block(self, free, idx, rhs, guess, rtol, by_cg=False):
         """``H_FF x = rhs`` on the free block ``H[idx][:, idx]``: (x, factorizations, CG iterations, loose, by CG).
 
-        ``A`` is ``H_FF``, or with ``upper`` its upper triangle, all that
-        CHOLMOD reads (half the entries to take and read). The conjugate
-        gradients multiply by the whole block, which is taken for blocks
-        that are expected to go to them (``by_cg``).
+        ``free`` is the block's mask and ``idx`` its rows (:meth:`PrincipalBlocks.positions`).
+        A block to be factored is taken by :meth:`PrincipalBlocks.factor`
+        (its upper triangle, all that CHOLMOD reads); the conjugate gradients
+        take the whole block.
 
         Large 3-D blocks with a Laplacian splitting whose factorization would
         cost at least ``pcg_min_flops`` go to :meth:`_pcg`, solved to
@@ -327,27 +328,26 @@ class BoxQP:
         are factored (exactly). The count comes from the analysis of the
         route tried first, ``by_cg`` (the column's last choice: its blocks
         change little from step to step): ``L_FF``'s, which CG needs, or
-        ``A``'s, which the factorization needs; the other analysis is paid
+        ``H_FF``'s, which the factorization needs; the other analysis is paid
         only where the choice changes.
         """
         o = self.options
         cg = 0
         candidate = self._cg_candidate(len(idx))
-        whole = (lambda: symmetric_from_upper(A)) if upper else (lambda: A)
         if candidate and by_cg:
-            x, cg = self._pcg(idx, whole(), rhs, guess, rtol, min_flops=o.pcg_min_flops / LAPLACIAN_FLOPS_RATIO)
+            x, cg = self._pcg(idx, self._blocks.take(free)[1], rhs, guess, rtol,
+                              min_flops=o.pcg_min_flops / LAPLACIAN_FLOPS_RATIO)
             if x is not None:
                 return x, 1, cg, rtol > o.pcg_rtol, True
         # Supernodal even for sparse 2-D blocks: each is factored once and solved once. Refinement
         # changes no step on the shared cases (the certified gap sees any error that matters).
-        kw = dict(backend=o.linear_solver, natural_order=self._blocks.rank is not None, postordered=True,
-                  mode="supernodal", refine=0, upper=upper)
-        factor = factorize(A, **kw, max_flops=o.pcg_min_flops if candidate and not by_cg else None)
+        _, factor = self._blocks.factor(free, o.linear_solver,
+                                        max_flops=o.pcg_min_flops if candidate and not by_cg else None)
         if factor is None:  # the analysis counted at least pcg_min_flops
-            x, cg = self._pcg(idx, whole(), rhs, guess, rtol)
+            x, cg = self._pcg(idx, self._blocks.take(free)[1], rhs, guess, rtol)
             if x is not None:
                 return x, 1, cg, rtol > o.pcg_rtol, True
-            factor = factorize(A, **kw)
+            _, factor = self._blocks.factor(free, o.linear_solver)
         return factor.solve(rhs), 1 + (cg > 0), cg, False, False
 
     def _laplacian_order(self) -> PrincipalBlocks:
@@ -427,17 +427,14 @@ class BoxQP:
             if x_held is not None:
                 x = x_held
             elif any_free:
-                # The whole block for the conjugate gradients, its upper triangle for a factorization.
-                upper = not (by_cg and self._cg_candidate(int(np.count_nonzero(free))))
-                idx, A = self._blocks.take(free, upper=upper)
+                idx, _ = self._blocks.positions(free)
                 # x is zero on the free entries here and on most fixed ones (weights held at 0): the
                 # product needs only H's rows (its columns: H is symmetric) where x is not zero.
                 nz = np.flatnonzero(x)
-                rhs = -f[idx] if nz.size == 0 else -(f[idx] + (H[nz].T @ x[nz])[idx])
+                rhs = -f[idx] if nz.size == 0 else -(f[idx] + self._rows.transposed_product(nz, x)[idx])
                 # Far from the optimum a step needs only the next guess of the sets, not an exact solve.
                 rtol = stop.inner_rtol()
-                x[idx], k_fac, k_cg, loose_step, by_cg = self._solve_block(idx, A, rhs, x_prev[idx], rtol, by_cg,
-                                                                           upper)
+                x[idx], k_fac, k_cg, loose_step, by_cg = self._solve_block(free, idx, rhs, x_prev[idx], rtol, by_cg)
                 nfac += k_fac
                 cg += k_cg
             x_prev = x

@@ -116,6 +116,9 @@ def _bind(path: str):
             ("cholmod_l_solve", P(_Dense), [c_int, c_void_p, P(_Dense), c_void_p]),
             ("cholmod_l_free_factor", c_int, [P(c_void_p), c_void_p]),
             ("cholmod_l_free_dense", c_int, [P(P(_Dense)), c_void_p]),
+            ("cholmod_l_submatrix", P(_Sparse), [P(_Sparse), c_void_p, c_int64, c_void_p, c_int64, c_int, c_int,
+                                                 c_void_p]),
+            ("cholmod_l_free_sparse", c_int, [P(P(_Sparse)), c_void_p]),
             ("cholmod_version", c_int, [P(c_int)])):
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = res, args
@@ -211,8 +214,9 @@ def verify_layout() -> None:
     structures read back (the factor's kind, size, order, entries and
     values, the analysis's counts, solves of one and two right-hand sides,
     and of ``D``) with what is known of them: every field that
-    :class:`Factor` reads or writes. Where the factor's head reads wrong, its
-    arrays are not read.
+    :class:`Factor` reads or writes. It also factors a principal block taken
+    by :class:`BlockSource` and checks its solve. Where the factor's head
+    reads wrong, its arrays are not read.
 
     Raises
     ------
@@ -258,6 +262,11 @@ def verify_layout() -> None:
             P = A.toarray()[np.ix_(_KNOWN_ORDER, _KNOWN_ORDER)]
             expect("its L", _supernodal_lower(h), np.linalg.cholesky(P))
             expect("its solve of A X = B", ll.solve(A @ X), X)
+        rows = np.array([0, 2])
+        block = BlockSource(sp.triu(A, format="csr")).factor(rows)
+        factors.append(block)
+        expect("a principal block's factor (rows 0 and 2): its size and solve", [block.n, *block.solve(x[:2])],
+               [2, *np.linalg.solve(A.toarray()[np.ix_(rows, rows)], x[:2])])
     except LayoutError as exc:
         problems.append(str(exc))
     except SolverError as exc:
@@ -345,6 +354,66 @@ class Declined(Exception):
         self.entries = entries
 
 
+def _lower_csc(A, stype: int) -> tuple[_Sparse, tuple]:
+    """``A``'s CSR arrays as a ``cholmod_sparse`` (the CSC of ``A'``), and the int64 arrays it points into.
+
+    With ``stype = -1`` CHOLMOD reads the CSC's lower triangle, the CSR's
+    upper one, as a symmetric matrix; with ``stype = 0`` it reads the arrays
+    as an unsymmetric matrix (``A'``). The arrays must outlive every use of
+    the structure.
+    """
+    indptr = np.ascontiguousarray(A.indptr, dtype=np.int64)
+    indices = np.ascontiguousarray(A.indices, dtype=np.int64)
+    data = np.ascontiguousarray(A.data, dtype=np.float64)
+    n = A.shape[0]
+    S = _Sparse(nrow=n, ncol=n, nzmax=len(data), p=indptr.ctypes.data, i=indices.ctypes.data, nz=None,
+                x=data.ctypes.data, z=None, stype=stype, itype=_LONG, xtype=_REAL, dtype=_DOUBLE, sorted=1,
+                packed=1)
+    return S, (indptr, indices, data)
+
+
+class BlockSource:
+    """A symmetric matrix's upper triangle, from which CHOLMOD takes and factors principal blocks itself.
+
+    Taking a block with scipy's indexing and handing it over costs more than
+    CHOLMOD's analysis of it on the small blocks of 2-D meshes; here
+    ``cholmod_submatrix`` takes it from arrays made once, in C, and the
+    factorization reads CHOLMOD's own copy, which is freed at once.
+
+    Parameters
+    ----------
+    upper : (n, n) scipy CSR matrix
+        The upper triangle (diagonal included), rows sorted, in the order in
+        which the blocks are to be factored (a postordered fill-reducing
+        order, as :class:`Factor`'s ``as_is`` needs).
+    """
+
+    def __init__(self, upper):
+        self.n = upper.shape[0]
+        # Read as an unsymmetric matrix (cholmod_submatrix takes no symmetric one): the CSC of the lower
+        # triangle, whose principal blocks are the lower triangles of the symmetric matrix's blocks.
+        self._S, self._arrays = _lower_csc(upper, stype=0)
+
+    def factor(self, positions: np.ndarray, simplicial: bool = False, min_flops: float | None = None,
+               max_flops: float | None = None) -> Factor:
+        """The factor of the principal block at ``positions`` (sorted, distinct), in that order.
+
+        ``simplicial``, ``min_flops`` and ``max_flops`` are :class:`Factor`'s
+        (it raises :class:`Declined` and SolverError as that does).
+        """
+        pos = np.ascontiguousarray(positions, dtype=np.int64)
+        buf, c = _common()
+        C = _lib.cholmod_l_submatrix(ctypes.byref(self._S), pos.ctypes.data, len(pos), pos.ctypes.data, len(pos),
+                                     1, 1, buf)
+        if not C:
+            raise SolverError(f"CHOLMOD could not take a block of {len(pos):,} rows (status {c.status})")
+        try:
+            C.contents.stype = -1  # the block's lower triangle, read as the symmetric block
+            return Factor._of(C, len(pos), simplicial, min_flops, max_flops)
+        finally:
+            _lib.cholmod_l_free_sparse(ctypes.byref(C), buf)
+
+
 def analyze(A, order: np.ndarray | None = None, simplicial: bool = False, as_is: bool = False) -> tuple[float, float]:
     """CHOLMOD's symbolic analysis of ``A`` alone: ``(entries, flops)`` of the factor it would make.
 
@@ -407,28 +476,36 @@ class Factor:
     def __init__(self, A, order: np.ndarray | None, simplicial: bool, min_flops: float | None = None,
                  max_flops: float | None = None, as_is: bool = False):
         self._ptr = None
-        self.n = n = A.shape[0]
+        self.n = A.shape[0]
         if not A.has_canonical_format:  # CHOLMOD would not sum duplicate entries
             A = A.copy()
             A.sum_duplicates()
-        indptr = np.ascontiguousarray(A.indptr, dtype=np.int64)
-        indices = np.ascontiguousarray(A.indices, dtype=np.int64)
-        data = np.ascontiguousarray(A.data, dtype=np.float64)
-        S = _Sparse(nrow=n, ncol=n, nzmax=len(data), p=indptr.ctypes.data, i=indices.ctypes.data, nz=None,
-                    x=data.ctypes.data, z=None, stype=-1, itype=_LONG, xtype=_REAL, dtype=_DOUBLE,
-                    sorted=1, packed=1)
+        S, _arrays = _lower_csc(A, stype=-1)  # _arrays: what S points into, held while CHOLMOD reads it
+        perm = None if as_is or order is None else np.ascontiguousarray(order, dtype=np.int64)
+        self._make(ctypes.byref(S), perm, simplicial, min_flops, max_flops, as_is)
+
+    @classmethod
+    def _of(cls, S, n: int, simplicial: bool, min_flops: float | None, max_flops: float | None) -> "Factor":
+        """The factor of the symmetric ``cholmod_sparse`` at ``S`` (a pointer), in its own order (``as_is``)."""
+        self = cls.__new__(cls)
+        self._ptr = None
+        self.n = n
+        self._make(S, None, simplicial, min_flops, max_flops, as_is=True)
+        return self
+
+    def _make(self, S, perm: np.ndarray | None, simplicial: bool, min_flops: float | None,
+              max_flops: float | None, as_is: bool) -> None:
+        """Analyse and factor the ``cholmod_sparse`` at ``S`` (the parameters are the class's)."""
+        n = self.n
         buf, c = _common()
         saved = (c.supernodal, c.nmethods, c.method[0].ordering, c.postorder)
         c.supernodal = _SIMPLICIAL if simplicial else _SUPERNODAL
-        perm = None
         if as_is:
             c.nmethods, c.method[0].ordering, c.postorder = 1, _NATURAL, 0
-        elif order is not None:  # taken as it is: by default CHOLMOD would also try AMD
-            perm = np.ascontiguousarray(order, dtype=np.int64)
+        elif perm is not None:  # taken as it is: by default CHOLMOD would also try AMD
             c.nmethods, c.method[0].ordering = 1, _GIVEN
         try:
-            ptr = _lib.cholmod_l_analyze_p(ctypes.byref(S), None if perm is None else perm.ctypes.data, None, 0,
-                                           buf)
+            ptr = _lib.cholmod_l_analyze_p(S, None if perm is None else perm.ctypes.data, None, 0, buf)
             self._ptr = ptr or None
             if not ptr or c.status < 0:
                 self._free()
@@ -439,7 +516,7 @@ class Factor:
                     or (max_flops is not None and self.flops >= max_flops)):
                 self._free()
                 raise Declined(self.flops, self.entries)
-            _lib.cholmod_l_factorize(ctypes.byref(S), ptr, buf)
+            _lib.cholmod_l_factorize(S, ptr, buf)
             status = c.status
         finally:
             c.supernodal, c.nmethods, c.method[0].ordering, c.postorder = saved

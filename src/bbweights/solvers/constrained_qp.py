@@ -66,6 +66,7 @@ from .multiplier_flow import flow_multipliers
 from .ordering import given_order
 from .parallel import column_workers, map_columns, should_probe
 from .principal_blocks import PrincipalBlocks
+from .sparse_rows import SparseRows
 from .restriction import RegionSolve, restrict
 from .result import QPResult, QPStatus, quadratic_objective, total_gap
 
@@ -330,6 +331,7 @@ class ConstrainedQP:
                              "ConstrainedQPOptions")
         self._order = given_order(order, self.n, self.options.linear_solver)
         self._absH = abs(self.H)
+        self._rows = SparseRows(self.H)  # products with the rows of the entries off zero
         self._H_factor = None  # H's factorization, for the duality gap (made once)
         self._blocks = None  # the steps' systems (PrincipalBlocks), in H's order once it is factored
 
@@ -444,7 +446,7 @@ class ConstrainedQP:
             data = np.where((gi == gj) & (member != Hr.indices), 2.0 * Hr.data, Hr.data)
             Hr = sp.csr_matrix((data, (np.minimum(gi, gj), np.maximum(gi, gj))), shape=(g, g))
         nz = np.flatnonzero(xf)
-        grad_fixed = f[idx] if nz.size == 0 else f[idx] + (self.H[nz].T @ xf[nz])[idx]
+        grad_fixed = f[idx] if nz.size == 0 else f[idx] + self._rows.transposed_product(nz, xf)[idx]
         fr = np.bincount(col, weights=grad_fixed, minlength=g)
         general = bool(R_eq.any() or R_in_act.any())  # active general rows
         if general:

@@ -14,6 +14,7 @@ fill-reducing order (``natural_order``, :meth:`Factorization.rank`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -142,10 +143,11 @@ class Factorization:
                  postordered: bool = False, upper: bool = False, order: np.ndarray | None = None):
         if backend not in BACKENDS:
             raise SolverError(f"linear-algebra backend must be one of {BACKENDS}, got {backend!r}")
-        self.A = sp.csr_matrix(A)
+        self._A = sp.csr_matrix(A)
+        self._matrix = None  # makes _A on first use, for a factor made without it (of_block)
         self.upper = upper
         self._diagonal = None  # A's, for products from the upper triangle (made on first use)
-        self.n = self.A.shape[0]
+        self.n = self._A.shape[0]
         self.backend = backend
         self.refine = refine
         self.mode = None  # CHOLMOD's "simplicial" or "supernodal"
@@ -168,6 +170,35 @@ class Factorization:
                 self._lu = spla.splu(self.whole().tocsc(), permc_spec="MMD_AT_PLUS_A")
             except RuntimeError as exc:
                 raise SolverError(f"LU factorization failed ({exc}); the matrix is singular") from exc
+
+    @classmethod
+    def of_block(cls, source: direct.BlockSource, positions: np.ndarray, matrix: Callable[[], sp.csr_matrix],
+                 max_flops: float | None = None) -> Factorization | None:
+        """The supernodal factorization of a principal block that CHOLMOD takes from ``source`` itself.
+
+        For CHOLMOD called directly (:func:`.cholmod.available`): the block
+        at the sorted ``positions`` of ``source``'s matrix, factored in that
+        order (``natural_order`` and ``postordered``), its solves unrefined.
+        No scipy block is made for it; ``matrix()`` makes the block's upper
+        triangle where :attr:`A` is asked for (a product or refinement).
+        None where ``max_flops`` declines it, as :func:`factorize`.
+        """
+        self = cls.__new__(cls)
+        self._A, self._matrix = None, matrix
+        self.upper, self._diagonal, self.n = True, None, len(positions)
+        self.backend, self.refine, self.mode, self._lu = "cholmod", 0, "supernodal" if self.n else None, None
+        try:
+            self._cholmod = source.factor(positions, max_flops=max_flops) if self.n else None
+        except direct.Declined:
+            return None
+        return self
+
+    @property
+    def A(self) -> sp.csr_matrix:
+        """The matrix factored (its upper triangle where ``upper``)."""
+        if self._A is None:
+            self._A, self._matrix = sp.csr_matrix(self._matrix()), None
+        return self._A
 
     def whole(self) -> sp.csr_matrix:
         """The symmetric matrix, both triangles (made from ``A`` where that holds the upper one)."""

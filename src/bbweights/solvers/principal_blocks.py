@@ -4,6 +4,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from . import cholmod as direct
+from .factorization import Factorization, factorize
+
 
 class PrincipalBlocks:
     """Principal submatrices ``A[idx][:, idx]`` of one sparse matrix, rows in a fixed fill-reducing order.
@@ -37,6 +40,7 @@ class PrincipalBlocks:
         # Made here, before the solvers fork their workers, which then share it instead of each making its own.
         self._upper = sp.triu(self._A, format="csr")
         self._upper.sort_indices()
+        self._source = None  # CHOLMOD's view of it, for the blocks CHOLMOD takes itself (factor): made on first use
 
     def take(self, mask: np.ndarray, upper: bool = False) -> tuple[np.ndarray, sp.csr_matrix]:
         """``(idx, A[idx][:, idx])`` for the rows where ``mask (n,)`` holds, ``idx`` sorted by ``rank``.
@@ -48,11 +52,37 @@ class PrincipalBlocks:
         the upper triangle of a triangle's block, half the entries to take.
         """
         A = self._upper if upper else self._A
+        idx, pos = self.positions(mask)
+        return idx, A[pos][:, pos]
+
+    def positions(self, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(idx, pos)`` of the rows where ``mask (n,)`` holds: :meth:`take`'s ``idx``, and their places in the order."""
         if self.perm is None:
             idx = np.flatnonzero(mask)
-            return idx, A[idx][:, idx]
-        pos = np.sort(self.rank[np.asarray(mask, dtype=bool)])
-        return self.perm[pos], A[pos][:, pos]  # increasing positions keep the rows sorted
+            return idx, idx
+        pos = np.flatnonzero(np.asarray(mask, dtype=bool)[self.perm])  # increasing positions: rows sorted
+        return self.perm[pos], pos
+
+    def factor(self, mask: np.ndarray, backend: str = "cholmod",
+               max_flops: float | None = None) -> tuple[np.ndarray, Factorization | None]:
+        """``(idx, factorization)`` of the block :meth:`take` would give: supernodal, solves unrefined.
+
+        The block is factored in its rows' order (with a rank, that order's:
+        not ordered anew). Where CHOLMOD is called directly and a rank is
+        given, CHOLMOD takes the block itself (:class:`.cholmod.BlockSource`),
+        with no scipy matrix made for it; elsewhere it is taken as
+        :meth:`take` takes its upper triangle. The factorization is None where
+        ``max_flops`` declines it (:func:`~.factorization.factorize`).
+        """
+        idx, pos = self.positions(mask)
+        if self.rank is not None and backend == "cholmod" and direct.available():
+            if self._source is None:
+                self._source = direct.BlockSource(self._upper)
+            upper = self._upper
+            return idx, Factorization.of_block(self._source, pos, lambda: upper[pos][:, pos], max_flops=max_flops)
+        _, A = self.take(mask, upper=True)
+        return idx, factorize(A, backend=backend, natural_order=self.rank is not None, postordered=True,
+                              mode="supernodal", refine=0, upper=True, max_flops=max_flops)
 
     def take_stacked(self, masks: np.ndarray,
                      upper: bool = False) -> tuple[np.ndarray, np.ndarray, sp.csr_matrix]:
