@@ -565,10 +565,13 @@ class Factor:
         if not X:
             raise SolverError(f"CHOLMOD's solve failed (status {c.status})")
         try:
-            out = np.ctypeslib.as_array(ctypes.cast(X.contents.x, POINTER(c_double)), (k, self.n)).T.copy()
+            # Copied out byte for byte: numpy's view of a pointer makes a ctypes array type per shape, which
+            # costs more than a small block's solve.
+            out = np.empty((k, self.n))
+            ctypes.memmove(out.ctypes.data, X.contents.x, out.nbytes)
         finally:
             _lib.cholmod_l_free_dense(ctypes.byref(X), buf)
-        return out.reshape(B.shape)
+        return out.reshape(B.shape) if k == 1 else np.ascontiguousarray(out.T)
 
     def _free(self) -> None:
         if self._ptr and _lib:
