@@ -455,8 +455,10 @@ class ConstrainedQP:
         y = np.zeros(g)
         mu = np.zeros(int(R_eq.sum() + R_in_act.sum()))
         if g:
+            # Factored as it is (postordered): with merged groups the order is not quite postordered any
+            # more, but CHOLMOD's postorder of it, a permuted copy, costs more than it saves.
             fac = factorize(Hr, backend=self.options.linear_solver, mode="supernodal", upper=True,
-                            natural_order=self._blocks.rank is not None, postordered=g == len(idx))
+                            natural_order=self._blocks.rank is not None, postordered=True)
             y = fac.solve(-fr)
             if general:
                 Z = sp.csr_matrix((np.ones(len(idx)), (np.arange(len(idx)), col)), shape=(len(idx), g))
