@@ -238,3 +238,21 @@ def test_bbw_weights_refuses_a_solve_that_cannot_fit_in_one_line_and_writes_noth
     result = CliRunner().invoke(main, ["weights", str(tmp_path / "sq.obj"), "--handles", str(tmp_path / "sq.tgf"),
                                        "--remesh", "-o", str(out)])
     check_error(result, out, "needs about", "available here", "coarser mesh", quiet=False)
+
+
+def test_each_process_is_counted_with_the_copy_cholmod_takes_blocks_from():
+    # Each process that factors free blocks holds CHOLMOD's int64 copy of the upper triangle's indices and row
+    # pointers (BlockSource): the estimate per process covers it.
+    import scipy.sparse as sp
+
+    from bbweights.resources import factor_memory, sparse_bytes
+    from bbweights.solvers import cholmod
+    from bbweights.solvers.box_qp import BoxQP, BoxQPOptions
+
+    H, F = predictable_problem(2)
+    q = BoxQP(H, BoxQPOptions(workers=1))
+    per_process = q.memory_needed(3, 2) - q.memory_needed(3, 1)
+    predicted = q._predicted_factor()
+    source = cholmod.BlockSource(sp.triu(sp.csr_matrix(H), format="csr"))
+    copied = sum(a.nbytes for a in source._arrays[:2])  # the values are H's own, not copied
+    assert per_process >= factor_memory(predicted.entries, "supernodal") + sparse_bytes(q.H) + copied

@@ -524,7 +524,9 @@ class BoxQP:
         a few ``(n, m)`` arrays, and for each process that factors free blocks
         (every worker; this one where ``workers`` is 1) a block's factor,
         bounded by that of the whole ``H`` in the same order (a principal
-        block fills no more), with the block taken out of ``H``. The workers
+        block fills no more), with the block taken out of ``H`` and CHOLMOD's
+        int64 copy of the upper triangle's indices that it takes blocks from
+        (:class:`~.cholmod.BlockSource`). The workers
         are forked and share this process's pages; they are counted with
         what they add. None where the factor's size cannot be predicted
         (not CHOLMOD called directly).
@@ -539,7 +541,9 @@ class BoxQP:
         need = 0 if self._factor is not None else factor_memory(entries, mode)
         need += 0 if self._blocks is not None else int(1.6 * h)
         need += 5 * self.n * m * 8
-        per_process = factor_memory(entries, "supernodal") + h
+        # The upper triangle's indices and row pointers as int64 (its values are shared, not copied).
+        upper_entries = (self.H.nnz + self.n) // 2
+        per_process = factor_memory(entries, "supernodal") + h + 8 * (upper_entries + self.n + 1)
         if self._laplacian is not None and self._cg_candidate(self.n):
             per_process += 2 * sparse_bytes(self._laplacian[0])  # each process's nested-dissection copy of L
         return int(need + max(workers, 1) * per_process)
