@@ -75,13 +75,16 @@ class PrincipalBlocks:
         ``max_flops`` declines it (:func:`~.factorization.factorize`).
         """
         idx, pos = self.positions(mask)
+        upper = self._upper
+
+        def block() -> sp.csr_matrix:  # take's upper triangle of the block
+            return upper[pos][:, pos]
+
         if self.rank is not None and backend == "cholmod" and direct.available():
             if self._source is None:
                 self._source = direct.BlockSource(self._upper)
-            upper = self._upper
-            return idx, Factorization.of_block(self._source, pos, lambda: upper[pos][:, pos], max_flops=max_flops)
-        _, A = self.take(mask, upper=True)
-        return idx, factorize(A, backend=backend, natural_order=self.rank is not None, postordered=True,
+            return idx, Factorization.of_block(self._source, pos, block, max_flops=max_flops)
+        return idx, factorize(block(), backend=backend, natural_order=self.rank is not None, postordered=True,
                               mode="supernodal", refine=0, upper=True, max_flops=max_flops)
 
     def take_stacked(self, masks: np.ndarray,

@@ -17,7 +17,7 @@ class SparseRows:
     An active-set step multiplies by the rows of the entries held away from
     zero, often a few dozen out of thousands, where the fixed cost of scipy's
     row indexing (``A[rows]``) exceeds the work (docs/solver-design.md). Here
-    the rows' entries are gathered from arrays made once, and where they are
+    the rows' entries are gathered from the matrix's own arrays, and where they are
     many (more than :data:`GATHER_MAX_SHARE` of the matrix's) the whole
     product is taken instead.
 
@@ -38,9 +38,8 @@ class SparseRows:
     def __init__(self, A: sp.spmatrix):
         self._A = sp.csr_matrix(A)
         self.n = self._A.shape[0]
-        self._indptr = self._A.indptr.astype(np.int64)
-        self._indices = self._A.indices.astype(np.int64)
-        self._data = self._A.data
+        # The matrix's own arrays, not int64 copies: numpy indexes and counts with either.
+        self._indptr, self._indices, self._data = self._A.indptr, self._A.indices, self._A.data
 
     def _entries(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(each row's entry count, the entries' offsets) of ``rows``, or None where the whole product is cheaper."""
