@@ -114,7 +114,10 @@ def test_gap_stop_matches_the_exact_kkt_point(order):
     fast = monotonic_weights(V, T, b, bc, order=order, problem=P, normalize=False,
                              options=ConstrainedQPOptions(tol=tol))
     assert exact.solver.success and np.max(exact.solver.kkt_residual) <= 1e-9
-    assert fast.solver.total_iterations <= exact.solver.total_iterations
+    if order == 2:
+        # At k = 3 the flow rule, which only the gap stop enables (it needs the certificate to stop), takes
+        # a few more steps than the sign rule on one column of this square.
+        assert fast.solver.total_iterations <= exact.solver.total_iterations
     # The gap certifies the energy: within gap_tol of the exact optimum, never below it by more than rounding.
     total = fast.energy
     assert np.all(fast.energy - exact.energy <= ConstrainedQPOptions().gap_tol * np.abs(total) + 1e-12)

@@ -48,6 +48,36 @@ def test_random_problems_match_clarabel(seed):
         assert np.abs(tight.x[:, j] - ref.x[:, 0]).max() < 1e-4
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_one_column_at_a_time_is_solve_s_column(seed):
+    """``solve_column`` from the unconstrained start gives ``solve``'s column, bit for bit, with its steps
+    (its certified gap to rounding: the gap's solves see other memory layouts)."""
+    H, F = random_problem(seed)
+    lo, hi = -0.2 * np.ones(H.shape[0]), np.ones(H.shape[0])
+    whole = BoxQP(H, BoxQPOptions(workers=1)).solve(F, lo, hi, offset=2.0)
+    qp = BoxQP(H, BoxQPOptions(workers=1))
+    X0 = qp.unconstrained(F)
+    for j in range(F.shape[1]):
+        col = qp.solve_column(F[:, j], lo, hi, X0[:, j], offset=2.0)
+        np.testing.assert_array_equal(col.x, whole.x[:, j])
+        assert col.iterations == whole.iterations[j]
+        assert col.gap == pytest.approx(whole.duality_gap[j], rel=1e-6, abs=1e-15)
+        assert col.converged and not col.fell_back and col.factorizations >= 1
+        assert col.x.min() >= -0.2 and col.x.max() <= 1.0
+    assert qp.factorization() is qp.factorization()  # made once
+    assert qp.blocks.rank is not None
+
+
+def test_a_column_that_misses_the_test_is_not_converged():
+    """A column stopped at the step cap, without fallback, is reported as not converged."""
+    H, F = random_problem(3)
+    qp = BoxQP(H, BoxQPOptions(workers=1, max_iter=1, fallback=None))
+    col = qp.solve_column(F[:, 0], 0.0, 1.0, qp.unconstrained(F[:, :1])[:, 0])
+    whole = qp.solve(F[:, :1], 0.0, 1.0)
+    assert not whole.success and not col.converged
+    np.testing.assert_array_equal(col.x, whole.x[:, 0])
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_random_problems_match_osqp(seed):
     H, F = random_problem(100 + seed, m=1)

@@ -426,6 +426,41 @@ def test_several_columns_with_their_own_constraints():
         assert r.objective[j] == pytest.approx(ref.objective[0], rel=1e-7, abs=1e-9)
 
 
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_box_start_in_the_same_process_is_the_box_solve_then_the_constrained_one(workers):
+    """``box=``: each column's bounds-alone solve then its constrained solve, as the two solves one after
+    the other give them (the same answers and steps), matching Clarabel; a column whose box answer keeps
+    its order constraints takes no constrained step."""
+    k = 10
+    H, f, c_row, _ = grid_order_problem(k, 2)
+    _, _, _, c_kept = kept_order_problem(k, 2)
+    F = np.stack([f, f, -0.5 * f], 1)
+    cons = [c_row, c_kept, c_row]
+    box = BoxQP(H, BoxQPOptions(workers=1))
+    LO, HI = np.stack([c.lo for c in cons], 1), np.stack([c.hi for c in cons], 1)
+    first = BoxQP(H, BoxQPOptions(workers=1)).solve(F, LO, HI, offset=1.0)
+    assert first.success
+    apart = ConstrainedQP(H, ConstrainedQPOptions(workers=1)).solve(F, cons, x0=first.x, offset=1.0)
+    together = ConstrainedQP(H, ConstrainedQPOptions(workers=workers)).solve(F, cons, offset=1.0, box=box)
+    assert together.success and apart.success
+    np.testing.assert_array_equal(together.x, apart.x)
+    np.testing.assert_array_equal(together.iterations, apart.iterations)
+    assert together.iterations[1] == 0 and together.iterations[0] > 0
+    # The box solve's free blocks are counted with the constrained steps' systems; H is factored once, by
+    # the box solver, and not counted (each solve apart counted its own).
+    assert together.factorizations == (apart.factorizations - 1) + (first.factorizations - 1)
+    for j, c in enumerate(cons):
+        ref = reference(H, F[:, j], c)
+        assert together.objective[j] - ref.objective[0] <= 5e-7 * abs(together.objective[j] + 1.0) + 1e-9
+
+
+def test_a_box_solver_on_another_matrix_is_refused():
+    H, f, c, _ = grid_order_problem(6, 0)
+    other = BoxQP(H + sp.identity(H.shape[0], format="csr"))
+    with pytest.raises(InputError, match="box"):
+        ConstrainedQP(H).solve(f[:, None], c, box=other)
+
+
 def test_infeasible_rows_are_reported():
     H = sp.identity(2, format="csr")
     c = LinearConstraints(lo=[0, 0], hi=[1, 1], A_eq=sp.csr_matrix([[1.0, 1.0]]), b_eq=[3.0])

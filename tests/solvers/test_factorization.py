@@ -214,3 +214,18 @@ def test_a_factorization_of_the_upper_triangle_is_that_of_the_matrix(backend, ma
         np.testing.assert_allclose(up.solve(B, refine=refine), ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
     np.testing.assert_allclose(up.product(B), A @ B, rtol=1e-12, atol=1e-12 * abs(A @ B).max())
     np.testing.assert_array_equal(up.whole().toarray(), A.toarray())
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_an_unrefined_view_shares_the_factor_and_solves_without_refinement(backend):
+    H = biharmonic_block()
+    fac = factorize(H, backend=backend, refine=2)
+    view = fac.unrefined()
+    assert view.refine == 0 and fac.refine == 2  # the original keeps its own default
+    assert view._cholmod is fac._cholmod and view._lu is fac._lu  # one factor, not a copy
+    b = np.random.default_rng(1).standard_normal(H.shape[0])
+    np.testing.assert_array_equal(view.solve(b), fac.solve(b, refine=0))
+    np.testing.assert_array_equal(view.solve(b, refine=2), fac.solve(b))
+    # Refinement is what the view leaves out: the refined solve's residual is no larger.
+    ref = np.linalg.solve(H.toarray(), b)
+    assert np.abs(fac.solve(b) - ref).max() <= np.abs(view.solve(b) - ref).max() + 1e-15

@@ -481,14 +481,15 @@ def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None,
     """Solve every column with our constrained active-set solver; name the culprit if infeasible.
 
     ``x0 (len(P.free), m)`` warm-starts the active sets (e.g. the solution
-    without the rows). With ``box_start``, the columns are first solved with
-    their bounds alone (:class:`~bbweights.solvers.box_qp.BoxQP`, from
-    ``x0`` where given, in the same processes and with the same linear
-    solver), and that solution starts the constrained solve: its active
-    bounds are most of the final ones, the box solver's steps are cheaper,
-    and a column whose box solution keeps its other constraints already is
-    certified by the constrained solver before any step (docs/solver-design.md,
-    monotonic weights).
+    without the rows). With ``box_start``, each column is first solved with
+    its bounds alone (:class:`~bbweights.solvers.box_qp.BoxQP`, from ``x0``
+    where given, with the same linear solver), and that solution starts its
+    constrained solve in the same process (the ``box`` of
+    :meth:`~bbweights.solvers.constrained_qp.ConstrainedQP.solve`): its
+    active bounds are most of the final ones, the box solver's steps are
+    cheaper, and a column whose box solution keeps its other constraints
+    already is certified by the constrained solver before any step
+    (docs/solver-design.md, monotonic weights).
 
     Raises
     ------
@@ -503,16 +504,13 @@ def solve_columns(P, cons: list, user: "WeightConstraints | None", options=None,
         options = ConstrainedQPOptions(tol=1e-13)  # see ConstrainedQPOptions.tol
     # H ordered once for both solvers (and kept by P for any later solve).
     order = P.fill_order(options)
+    box = None
     if box_start:
         from ..solvers.box_qp import BoxQP
 
-        box = box_options(options)
-        say = None if progress is None else (lambda done, total, message: progress(0, total, f"bounds alone: {message}"))
-        start = BoxQP(P.H, box, laplacian=P.laplacian, order=order).solve(
-            P.F, lo=np.stack([c.lo for c in cons], 1), hi=np.stack([c.hi for c in cons], 1), x0=x0,
-            offset=P.fixed_energy, progress=say)
-        x0 = start.x if start.success else x0
-    res = ConstrainedQP(P.H, options, order=order).solve(P.F, cons, x0=x0, progress=progress, offset=P.fixed_energy)
+        box = BoxQP(P.H, box_options(options), laplacian=P.laplacian, order=order)
+    res = ConstrainedQP(P.H, options, order=order).solve(P.F, cons, x0=x0, progress=progress, offset=P.fixed_energy,
+                                                         box=box)
     if res.status is QPStatus.INFEASIBLE:
         families = user.families() if user is not None else ()
         bad = [j for j, c in enumerate(cons) if c.violation(res.x[:, j]) > 1e-6]

@@ -61,7 +61,7 @@ from .held_entries import HeldEntries
 from .ordering import given_order, nested_dissection
 from .principal_blocks import PrincipalBlocks
 from .sparse_rows import SparseRows
-from .parallel import ColumnSteps, column_workers, map_columns, should_probe
+from .parallel import ColumnSteps, column_workers, longest_first, map_columns, should_probe
 from .active_set import ActiveSetStop, Stop
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective, total_gap
 
@@ -173,6 +173,38 @@ class BoxQPOptions:
             raise InputError(f"BoxQPOptions.fallback must be 'clarabel', 'osqp' or None, got {self.fallback!r}")
 
 
+@dataclass(frozen=True)
+class BoxColumn:
+    """One column's answer from :meth:`BoxQP.solve_column`.
+
+    Attributes
+    ----------
+    x : (n,) float
+        The column, clipped to its bounds.
+    iterations : int
+        Active-set steps (and the fallback's, where it ran).
+    factorizations : int
+        Free blocks factored.
+    converged : bool
+        Whether it met the optimality test (duality gap, or a fixed point of
+        the active sets with a small KKT residual).
+    gap : float
+        Its certified relative duality gap (inf where none was certified).
+    fell_back : bool
+        Whether the fallback solved it.
+    cg_iterations : int
+        Conjugate-gradient iterations on its large free blocks.
+    """
+
+    x: np.ndarray
+    iterations: int
+    factorizations: int
+    converged: bool
+    gap: float
+    fell_back: bool
+    cg_iterations: int
+
+
 def _as_columns(a, shape) -> np.ndarray:
     a = np.asarray(a, dtype=float)
     if a.ndim == 1:
@@ -258,6 +290,21 @@ class BoxQP:
             # Free blocks are factored in this order, not ordered anew.
             self._blocks = PrincipalBlocks(self.H, self._factor.rank())
         return self._factor
+
+    def factorization(self):
+        """``H``'s :class:`~.factorization.Factorization` (made once, here where not yet made).
+
+        Its order is the free blocks' (:attr:`blocks`). A solver on the same
+        ``H`` may share it instead of factoring ``H`` again (the constrained
+        solver started from this one's answers does).
+        """
+        return self._full_factor()
+
+    @property
+    def blocks(self) -> PrincipalBlocks:
+        """``H``'s principal blocks in :meth:`factorization`'s order (made with it)."""
+        self._full_factor()
+        return self._blocks
 
     def unconstrained(self, F: np.ndarray) -> np.ndarray:
         """(n, m) minimizers of ``1/2 x'Hx + f'x`` without bounds, one factorization for all columns.
@@ -459,6 +506,33 @@ class BoxQP:
             at_lo, at_hi = new_lo, new_hi
         return x, it, stop.reason, stop.gap, nfac, cg
 
+    def solve_column(self, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
+                     offset: float = 0.0) -> BoxColumn:
+        """One column of :meth:`solve`, here: for a caller that spreads columns over processes itself.
+
+        ``f``, ``lo``, ``hi`` and the warm start ``x0`` are ``(n,)``
+        (``x0``'s entries on or outside a bound give the initial active sets,
+        e.g. a column of :meth:`unconstrained`); ``offset`` as in
+        :meth:`solve`. The stopping test and the fallback are :meth:`solve`'s.
+        Make :meth:`factorization` before forking workers that call this, so
+        that they share it.
+
+        Raises
+        ------
+        ResourceError
+            Where the column's fallback would not fit in memory.
+        """
+        lo = np.broadcast_to(np.asarray(lo, dtype=float), (self.n,))
+        hi = np.broadcast_to(np.asarray(hi, dtype=float), (self.n,))
+        f = np.asarray(f, dtype=float)
+        x, it, nfac, reason, gap, fell, cg = self._column(f, lo, hi, np.asarray(x0, dtype=float), float(offset))
+        # solve's test: the gap, or (a fixed point of the sets) the KKT residual.
+        ok = reason.converged and (gap <= self.options.gap_tol or
+                                   box_kkt_residual(self.H, f, np.clip(x, lo, hi), lo, hi, absH=self._absH)[0]
+                                   <= self.options.kkt_tol)
+        return BoxColumn(x=np.clip(x, lo, hi) + 0.0, iterations=it, factorizations=nfac, converged=bool(ok), gap=gap,
+                         fell_back=fell, cg_iterations=cg)
+
     def _column(self, f, lo, hi, x0, offset):
         """One column with its fallback: (x, iterations, factorizations, Stop, gap, fell_back, CG iterations)."""
         x, it, reason, gap, nfac, cg = self._active_set_column(f, lo, hi, x0, offset)
@@ -494,10 +568,7 @@ class BoxQP:
         # workers that need it: each makes its own, side by side, and none where no block takes CG.
         if workers > 1:
             self._full_factor()
-        # Longest first, so that no long column starts last. A column's time follows the mass of its
-        # start, sum |x0| (Spearman's rank correlation 0.47 to 0.90 over the shared cases), better than its
-        # support's size (-0.27 on the bunny, -0.10 on bbbunny, where the cheapest columns started first).
-        order = np.argsort(-np.abs(X0).sum(axis=0), kind="stable")
+        order = longest_first(X0)  # so that no long column starts last
         last = [time.perf_counter()]
 
         def on_step(j, it, free):
@@ -564,7 +635,7 @@ class BoxQP:
         # The KKT matrix holds H and the bounds' rows: its factor fills at least as much as H's.
         return 2 * factor_memory(entries, "simplicial") + 4 * sparse_bytes(self.H)
 
-    def _plan_workers(self, m: int) -> tuple[int, str]:
+    def plan_workers(self, m: int) -> tuple[int, str]:
         """The processes to solve ``m`` columns with: the options' (or every core), fewer where memory is short.
 
         Returns them and a note for the progress ("" where there is nothing to say). Raises
@@ -651,7 +722,7 @@ class BoxQP:
 
             raise InfeasibleError("bounds: some lower bound exceeds its upper bound")
         say = progress or (lambda done, total, message: None)
-        workers, note = self._plan_workers(m)
+        workers, note = self.plan_workers(m)
         # One message: a reporter may show one a second and drop the rest.
         if self._factor is None and (x0 is None or workers > 1):
             say(0, m, f"columns solved: none yet, factoring the {self.n:,}-row matrix" + (f" ({note})" if note else ""))

@@ -53,7 +53,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -64,13 +64,16 @@ from .active_set import ActiveSetStop
 from .factorization import factorize
 from .multiplier_flow import flow_multipliers
 from .ordering import given_order
-from .parallel import column_workers, map_columns, should_probe
+from .parallel import column_workers, longest_first, map_columns, should_probe
 from .principal_blocks import PrincipalBlocks
 from .sparse_rows import SparseRows
 from .restriction import RegionSolve, restrict
 from .result import QPResult, QPStatus, quadratic_objective, total_gap
 
 from ..progress import Progress
+
+if TYPE_CHECKING:
+    from .box_qp import BoxQP
 
 
 # Rounds of the order closure (_order_closure) that makes a step's iterate feasible
@@ -346,6 +349,19 @@ class ConstrainedQP:
                 self._H_factor = False
                 self._blocks = PrincipalBlocks(self.H, None)
         return self._H_factor
+
+    def _share_factor(self, box: BoxQP) -> None:
+        """Take ``box``'s factorization of ``H`` (its solves unrefined, as this solver's own) and principal blocks.
+
+        Raises InputError where ``box`` solves another matrix.
+        """
+        same = (box.n == self.n and box.H.nnz == self.H.nnz and np.array_equal(box.H.indptr, self.H.indptr)
+                and np.array_equal(box.H.indices, self.H.indices) and np.array_equal(box.H.data, self.H.data))
+        if not same:
+            raise InputError("box: the box solver must solve this solver's matrix H")
+        if self._H_factor is None:
+            self._H_factor = box.factorization().unrefined()
+            self._blocks = box.blocks
 
     # ------------------------------------------------------------ one step
     def _edges(self, c: LinearConstraints):
@@ -947,7 +963,8 @@ class ConstrainedQP:
 
     # ------------------------------------------------------------- public
     def solve(self, F: np.ndarray, constraints, x0: np.ndarray | None = None,
-              progress: Progress | None = None, offset: np.ndarray | float = 0.0) -> QPResult:
+              progress: Progress | None = None, offset: np.ndarray | float = 0.0,
+              box: BoxQP | None = None) -> QPResult:
         """Solve every column of ``F`` under its own constraints.
 
         Parameters
@@ -965,12 +982,23 @@ class ConstrainedQP:
         offset : float or (m,) float
             Constant added to each column's objective (the energy of the fixed
             values): the duality gaps are relative to ``|objective + offset|``.
+        box : BoxQP or None
+            A box solver on the same ``H``: each column is first solved with
+            its bounds alone (:meth:`BoxQP.solve_column`, from ``x0`` where
+            given, else from the unconstrained minimizer), in the process that
+            then solves it under all its constraints from that answer (from
+            ``x0`` where the box solve did not converge). The columns start
+            longest first, and ``H``'s factorization and principal blocks are
+            the box solver's. Its active bounds are most of the final ones and
+            its steps are cheaper; a column whose box answer keeps its other
+            constraints is certified before any step.
 
         Returns
         -------
         QPResult
             ``x`` feasible to ``options.tol``; ``iterations`` each column's
-            steps (0 where its warm start was certified before any step);
+            steps (0 where its warm start was certified before any step; the
+            box solve's are not counted, its factorizations are);
             ``kkt_residual`` the scale-free
             residual of each column, ``duality_gap`` its certified gap
             (:meth:`_gap`; the reference's where its answer stands);
@@ -983,7 +1011,10 @@ class ConstrainedQP:
         Raises
         ------
         InputError
-            Constraint sets of the wrong size or count.
+            Constraint sets of the wrong size or count; a ``box`` solver on
+            another matrix.
+        ResourceError
+            Where ``box``'s memory plan does not fit even one process.
         """
         t0 = time.perf_counter()
         F2 = np.asarray(F, dtype=float).reshape(self.n, -1)
@@ -1002,16 +1033,33 @@ class ConstrainedQP:
         ok = np.zeros(m, bool)
         infeasible = np.zeros(m, bool)
         statuses = [QPStatus.SOLVED] * m
-        nfac = int(self._H_factor is None)
-        nfac -= self._full_factor() is False  # made before the workers fork: they share it
-        violation = 0.0
         X0 = None if x0 is None else np.asarray(x0, float).reshape(self.n, m)
         offsets = np.broadcast_to(np.asarray(offset, dtype=float), (m,))
         workers = column_workers(self.options.workers, m, self.H.nnz * m)
+        order = range(m)
+        if box is not None:
+            self._share_factor(box)
+            box_workers, note = box.plan_workers(m)
+            workers = min(workers, box_workers)
+            if note and progress is not None:
+                progress(0, m, f"columns solved: none yet ({note})")
+            B0 = box.unconstrained(F2) if X0 is None else X0  # H's factorization, made before the workers fork
+            order = longest_first(B0)
+        nfac = int(self._H_factor is None)
+        nfac -= self._full_factor() is False  # made before the workers fork: they share it
+        violation = 0.0
         probe = should_probe(self.options.workers, workers, self._H_factor.flops if self._H_factor else None, m)
+
+        def task(j):
+            start = None if X0 is None else X0[:, j]
+            if box is None:
+                return 0, 0, self._column(F2[:, j], cons[j], start, float(offsets[j]))
+            first = box.solve_column(F2[:, j], cons[j].lo, cons[j].hi, B0[:, j], offsets[j])
+            col = self._column(F2[:, j], cons[j], first.x if first.converged else start, float(offsets[j]))
+            return first.iterations, first.factorizations, col
         done = 0
-        for j, col in map_columns(lambda j: self._column(F2[:, j], cons[j], None if X0 is None else X0[:, j],
-                                                         float(offsets[j])), range(m), workers, probe=probe):
+        for j, (box_steps, box_factors, col) in map_columns(task, order, workers, probe=probe):
+            nfac += box_factors
             violation = max(violation, cons[j].violation(col.x))
             X[:, j] = np.clip(col.x, cons[j].lo, cons[j].hi) + 0.0
             iters[j], kkt[j], fell[j], ok[j], infeasible[j] = (col.iterations, col.kkt, col.fell_back,
@@ -1020,7 +1068,9 @@ class ConstrainedQP:
             nfac += col.factorizations
             done += 1
             if progress is not None:
-                progress(done, m, f"column {j + 1}/{m}: {col.iterations} iterations")
+                progress(done, m, f"column {j + 1}/{m}: " + (f"{box_steps} steps with its bounds alone, then "
+                                                             if box is not None else "")
+                         + f"{col.iterations} iterations")
         if infeasible.any():
             status = QPStatus.INFEASIBLE
             message = f"columns {np.flatnonzero(infeasible).tolist()}: the constraints cannot all hold"

@@ -13,6 +13,7 @@ fill-reducing order (``natural_order``, :meth:`Factorization.rank`).
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Callable
 
@@ -252,6 +253,12 @@ class Factorization:
         rank = np.empty(self.n, dtype=np.int64)
         rank[perm] = np.arange(self.n)
         return rank
+
+    def unrefined(self) -> Factorization:
+        """This factorization with solves unrefined unless a solve asks (the factor shared, not copied)."""
+        view = copy.copy(self)
+        view.refine = 0
+        return view
 
     def _solve(self, B: np.ndarray) -> np.ndarray:
         if isinstance(self._cholmod, direct.Factor):

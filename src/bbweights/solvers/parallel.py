@@ -67,6 +67,18 @@ def should_probe(requested: int | None, workers: int, factor_flops: float | None
             and factor_flops * columns < PROBE_MAX_FLOPS)
 
 
+def longest_first(X0) -> "np.ndarray":
+    """The columns of the starts ``X0 (n, m)`` in the order to solve them: the largest ``sum |x0|`` first.
+
+    A column's time follows the mass of its start, better than its
+    support's size (docs/solver-design.md); started longest first, no long
+    column starts last and leaves the other cores idle.
+    """
+    import numpy as np
+
+    return np.argsort(-np.abs(X0).sum(axis=0), kind="stable")
+
+
 def one_blas_thread():
     """Limit this process's BLAS libraries to one thread each, where processes share the cores.
 
