@@ -441,11 +441,18 @@ def test_a_box_start_in_the_same_process_is_the_box_solve_then_the_constrained_o
     first = BoxQP(H, BoxQPOptions(workers=1)).solve(F, LO, HI, offset=1.0)
     assert first.success
     apart = ConstrainedQP(H, ConstrainedQPOptions(workers=1)).solve(F, cons, x0=first.x, offset=1.0)
-    together = ConstrainedQP(H, ConstrainedQPOptions(workers=workers)).solve(F, cons, offset=1.0, box=box)
+    said = []
+    together = ConstrainedQP(H, ConstrainedQPOptions(workers=workers)).solve(
+        F, cons, offset=1.0, box=box, progress=lambda done, total, message: said.append(message))
     assert together.success and apart.success
     np.testing.assert_array_equal(together.x, apart.x)
     np.testing.assert_array_equal(together.iterations, apart.iterations)
     assert together.iterations[1] == 0 and together.iterations[0] > 0
+    # One report per column, with both phases' steps.
+    assert sorted(said) == sorted(
+        f"column {j + 1}/3: {first.iterations[j]} steps with its bounds alone, "
+        + ("certified as they are" if together.iterations[j] == 0 else
+           f"then {together.iterations[j]} constrained steps") for j in range(3))
     # The box solve's free blocks are counted with the constrained steps' systems; H is factored once, by
     # the box solver, and not counted (each solve apart counted its own).
     assert together.factorizations == (apart.factorizations - 1) + (first.factorizations - 1)

@@ -1068,9 +1068,12 @@ class ConstrainedQP:
             nfac += col.factorizations
             done += 1
             if progress is not None:
-                progress(done, m, f"column {j + 1}/{m}: " + (f"{box_steps} steps with its bounds alone, then "
-                                                             if box is not None else "")
-                         + f"{col.iterations} iterations")
+                if box is None:
+                    steps = f"{col.iterations} iterations"
+                else:
+                    steps = f"{box_steps} steps with its bounds alone, " + (
+                        "certified as they are" if col.iterations == 0 else f"then {col.iterations} constrained steps")
+                progress(done, m, f"column {j + 1}/{m}: {steps}")
         if infeasible.any():
             status = QPStatus.INFEASIBLE
             message = f"columns {np.flatnonzero(infeasible).tolist()}: the constraints cannot all hold"
