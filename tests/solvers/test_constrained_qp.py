@@ -436,7 +436,7 @@ def test_a_box_start_in_the_same_process_is_the_box_solve_then_the_constrained_o
     _, _, _, c_kept = kept_order_problem(k, 2)
     F = np.stack([f, f, -0.5 * f], 1)
     cons = [c_row, c_kept, c_row]
-    box = BoxQP(H, BoxQPOptions(workers=1))
+    box = BoxQP(H, BoxQPOptions(workers=workers))
     LO, HI = np.stack([c.lo for c in cons], 1), np.stack([c.hi for c in cons], 1)
     first = BoxQP(H, BoxQPOptions(workers=1)).solve(F, LO, HI, offset=1.0)
     assert first.success
@@ -449,7 +449,7 @@ def test_a_box_start_in_the_same_process_is_the_box_solve_then_the_constrained_o
     np.testing.assert_array_equal(together.iterations, apart.iterations)
     assert together.iterations[1] == 0 and together.iterations[0] > 0
     # One report per column, with both phases' steps.
-    assert sorted(said) == sorted(
+    assert sorted(msg for msg in said if msg.startswith("column ")) == sorted(
         f"column {j + 1}/3: {first.iterations[j]} steps with its bounds alone, "
         + ("certified as they are" if together.iterations[j] == 0 else
            f"then {together.iterations[j]} constrained steps") for j in range(3))
@@ -459,6 +459,37 @@ def test_a_box_start_in_the_same_process_is_the_box_solve_then_the_constrained_o
     for j, c in enumerate(cons):
         ref = reference(H, F[:, j], c)
         assert together.objective[j] - ref.objective[0] <= 5e-7 * abs(together.objective[j] + 1.0) + 1e-9
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_box_start_reports_its_steps_within_columns(monkeypatch, workers):
+    """The box phase of a long column reports its active-set steps as it goes, here and from forked workers."""
+    import re
+    import time
+
+    import bbweights.solvers.constrained_qp as cq
+
+    monkeypatch.setattr(cq, "STEP_REPORT_SECONDS", 0.01)
+    real = BoxQP._solve_block
+
+    def slow(self, *args, **kwargs):  # forked with the class: slow in the workers too
+        time.sleep(0.03)
+        return real(self, *args, **kwargs)
+    monkeypatch.setattr(BoxQP, "_solve_block", slow)
+    H, f, c, _ = grid_order_problem(8, 1)
+    F = np.stack([f, -f], 1)
+    said = []
+    r = ConstrainedQP(H, ConstrainedQPOptions(workers=workers)).solve(
+        F, c, box=BoxQP(H, BoxQPOptions(workers=workers)), progress=lambda d, t, msg: said.append((d, t, msg)))
+    assert r.success
+    assert said[0] == (0, 2, "columns solved: none yet, factoring the 64-row matrix")
+    assert (0, 2, f"columns solved: starting, in {workers} process{'es' if workers > 1 else ''}") in said
+    steps = [msg for _, _, msg in said if " at active-set step " in msg]
+    assert steps and all(re.fullmatch(r"columns solved: column \d at active-set step \d+ \([\d,]+ free entries\)"
+                                      r"(, column \d at step \d+ \([\d,]+ free entries\))? \(bounds alone\)", s)
+                         for s in steps), steps
+    assert [d for d, _, msg in said if " steps with its bounds alone" in msg] == [1, 2]
+    assert all(0 <= d <= t == 2 for d, t, _ in said)
 
 
 def test_a_box_solver_on_another_matrix_is_refused():

@@ -61,7 +61,7 @@ from .held_entries import HeldEntries
 from .ordering import given_order, nested_dissection
 from .principal_blocks import PrincipalBlocks
 from .sparse_rows import SparseRows
-from .parallel import ColumnSteps, column_workers, longest_first, map_columns, should_probe
+from .parallel import STEP_REPORT_SECONDS, ColumnSteps, column_workers, longest_first, map_columns, should_probe
 from .active_set import ActiveSetStop, Stop
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective, total_gap
 
@@ -71,10 +71,6 @@ from ..progress import Progress
 # on it. On a 50,000-vertex 2-D column, Clarabel's answer then needs 1 active-set step; snapped at 1e-8,
 # 19; unsnapped (an empty active set), more than 100.
 FALLBACK_SNAP = 1e-6
-
-# Seconds between progress reports of the active-set steps within a column (solved here; forked workers'
-# steps are reported as often by map_columns' tick).
-STEP_REPORT_SECONDS = 1.0
 
 # The memory plan is told in the progress from this many bytes on.
 MEMORY_NOTE_BYTES = 1e9
@@ -507,15 +503,16 @@ class BoxQP:
         return x, it, stop.reason, stop.gap, nfac, cg
 
     def solve_column(self, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
-                     offset: float = 0.0) -> BoxColumn:
+                     offset: float = 0.0, on_step: Callable[[int, int], None] | None = None) -> BoxColumn:
         """One column of :meth:`solve`, here: for a caller that spreads columns over processes itself.
 
         ``f``, ``lo``, ``hi`` and the warm start ``x0`` are ``(n,)``
         (``x0``'s entries on or outside a bound give the initial active sets,
         e.g. a column of :meth:`unconstrained`); ``offset`` as in
         :meth:`solve`. The stopping test and the fallback are :meth:`solve`'s.
-        Make :meth:`factorization` before forking workers that call this, so
-        that they share it.
+        ``on_step(step, free entries)`` is called at each active-set step (a
+        caller's progress). Make :meth:`factorization` before forking workers
+        that call this, so that they share it.
 
         Raises
         ------
@@ -525,7 +522,11 @@ class BoxQP:
         lo = np.broadcast_to(np.asarray(lo, dtype=float), (self.n,))
         hi = np.broadcast_to(np.asarray(hi, dtype=float), (self.n,))
         f = np.asarray(f, dtype=float)
-        x, it, nfac, reason, gap, fell, cg = self._column(f, lo, hi, np.asarray(x0, dtype=float), float(offset))
+        self._on_step = on_step
+        try:
+            x, it, nfac, reason, gap, fell, cg = self._column(f, lo, hi, np.asarray(x0, dtype=float), float(offset))
+        finally:
+            self._on_step = None
         # solve's test: the gap, or (a fixed point of the sets) the KKT residual.
         ok = reason.converged and (gap <= self.options.gap_tol or
                                    box_kkt_residual(self.H, f, np.clip(x, lo, hi), lo, hi, absH=self._absH)[0]

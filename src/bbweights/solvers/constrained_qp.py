@@ -64,7 +64,7 @@ from .active_set import ActiveSetStop
 from .factorization import factorize
 from .multiplier_flow import flow_multipliers
 from .ordering import given_order
-from .parallel import column_workers, longest_first, map_columns, should_probe
+from .parallel import STEP_REPORT_SECONDS, ColumnSteps, column_workers, longest_first, map_columns, should_probe
 from .principal_blocks import PrincipalBlocks
 from .sparse_rows import SparseRows
 from .restriction import RegionSolve, restrict
@@ -988,8 +988,11 @@ class ConstrainedQP:
             given, else from the unconstrained minimizer), in the process that
             then solves it under all its constraints from that answer (from
             ``x0`` where the box solve did not converge). The columns start
-            longest first, and ``H``'s factorization and principal blocks are
-            the box solver's. Its active bounds are most of the final ones and
+            longest first, in no more processes than both solvers' options
+            and the box solver's memory plan allow, and ``H``'s factorization
+            and principal blocks are the box solver's. The box steps within
+            columns are reported to ``progress`` as :meth:`BoxQP.solve`
+            reports them. Its active bounds are most of the final ones and
             its steps are cheaper; a column whose box answer keeps its other
             constraints is certified before any step.
 
@@ -1041,8 +1044,9 @@ class ConstrainedQP:
             self._share_factor(box)
             box_workers, note = box.plan_workers(m)
             workers = min(workers, box_workers)
-            if note and progress is not None:
-                progress(0, m, f"columns solved: none yet ({note})")
+            if progress is not None:  # one message: a reporter may show one a second and drop the rest
+                progress(0, m, f"columns solved: none yet, factoring the {self.n:,}-row matrix"
+                         + (f" ({note})" if note else ""))
             B0 = box.unconstrained(F2) if X0 is None else X0  # H's factorization, made before the workers fork
             order = longest_first(B0)
         nfac = int(self._H_factor is None)
@@ -1050,15 +1054,39 @@ class ConstrainedQP:
         violation = 0.0
         probe = should_probe(self.options.workers, workers, self._H_factor.flops if self._H_factor else None, m)
 
+        # With a box solver, its steps within each column are reported as the box solver's own are (the
+        # forked workers' through shared memory, read between results); the constrained steps are not.
+        steps = ColumnSteps(m, shared=workers > 1) if box is not None else None
+        last = [time.perf_counter()]
+        done = 0
+
+        def report():
+            message = steps.message()
+            if message and progress is not None:
+                progress(done, m, f"columns solved: {message} (bounds alone)")
+
         def task(j):
             start = None if X0 is None else X0[:, j]
             if box is None:
                 return 0, 0, self._column(F2[:, j], cons[j], start, float(offsets[j]))
-            first = box.solve_column(F2[:, j], cons[j].lo, cons[j].hi, B0[:, j], offsets[j])
+
+            def on_step(it, free):
+                steps.record(j, it, free)
+                if workers <= 1 and time.perf_counter() - last[0] >= STEP_REPORT_SECONDS:
+                    last[0] = time.perf_counter()
+                    report()
+            first = box.solve_column(F2[:, j], cons[j].lo, cons[j].hi, B0[:, j], offsets[j], on_step=on_step)
+            steps.record(j, 0, 0)  # its constrained steps are not reported
             col = self._column(F2[:, j], cons[j], first.x if first.converged else start, float(offsets[j]))
             return first.iterations, first.factorizations, col
-        done = 0
-        for j, (box_steps, box_factors, col) in map_columns(task, order, workers, probe=probe):
+        if box is not None and progress is not None:
+            progress(0, m, "columns solved: starting, " + (f"here, then in up to {workers} processes" if probe else
+                                                         f"in {workers} process{'es' if workers > 1 else ''}"))
+        tick = report if box is not None else None
+        for j, (box_steps, box_factors, col) in map_columns(task, order, workers, tick=tick, every=STEP_REPORT_SECONDS,
+                                                            probe=probe):
+            if steps is not None:
+                steps.finished[j] = True
             nfac += box_factors
             violation = max(violation, cons[j].violation(col.x))
             X[:, j] = np.clip(col.x, cons[j].lo, cons[j].hi) + 0.0
@@ -1069,11 +1097,11 @@ class ConstrainedQP:
             done += 1
             if progress is not None:
                 if box is None:
-                    steps = f"{col.iterations} iterations"
+                    summary = f"{col.iterations} iterations"
                 else:
-                    steps = f"{box_steps} steps with its bounds alone, " + (
+                    summary = f"{box_steps} steps with its bounds alone, " + (
                         "certified as they are" if col.iterations == 0 else f"then {col.iterations} constrained steps")
-                progress(done, m, f"column {j + 1}/{m}: {steps}")
+                progress(done, m, f"column {j + 1}/{m}: {summary}")
         if infeasible.any():
             status = QPStatus.INFEASIBLE
             message = f"columns {np.flatnonzero(infeasible).tolist()}: the constraints cannot all hold"

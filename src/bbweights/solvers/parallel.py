@@ -35,6 +35,9 @@ MIN_PARALLEL_WORK = 100_000
 # cases: 2e9 to 1e10), the first columns are solved here for PROBE_SECONDS and tell (see map_columns'
 # probe); above it the columns are forked at once.
 FORK_MIN_SECONDS = 0.5
+# Seconds between the column solvers' progress reports of the active-set steps within their columns (solved
+# here; forked workers' steps are reported as often by map_columns' tick).
+STEP_REPORT_SECONDS = 1.0
 PROBE_MAX_FLOPS = 1.5e9
 PROBE_SECONDS = 0.05
 
