@@ -61,7 +61,8 @@ from .held_entries import HeldEntries
 from .ordering import given_order, nested_dissection
 from .principal_blocks import PrincipalBlocks
 from .sparse_rows import SparseRows
-from .parallel import STEP_REPORT_SECONDS, ColumnSteps, column_workers, longest_first, map_columns, should_probe
+from .parallel import (STEP_REPORT_SECONDS, ColumnSteps, column_workers, longest_first, map_columns,
+                       should_probe, starting_message)
 from .active_set import ActiveSetStop, Stop
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective, total_gap
 
@@ -561,8 +562,9 @@ class BoxQP:
     def _columns(self, F, LO, HI, X0, offsets, workers, steps, report, probe=False):
         """Yield ``(j, column result)`` for every column, in ``workers`` processes.
 
-        Each step of a column is recorded in ``steps`` (:class:`~.parallel.ColumnSteps`); ``report()``
-        tells the caller's progress about them, every ``STEP_REPORT_SECONDS``. With ``probe`` the first
+        Each step of a column is recorded in ``steps`` (:class:`~.parallel.ColumnSteps`, which reports the
+        steps of columns solved here); ``report()`` tells the caller's progress about those of forked
+        workers, every ``STEP_REPORT_SECONDS``. With ``probe`` the first
         columns tell whether forking pays (:func:`~.parallel.map_columns`).
         """
         # The duality gap's factor, computed once for all workers. The Laplacian's order is left to the
@@ -570,16 +572,9 @@ class BoxQP:
         if workers > 1:
             self._full_factor()
         order = longest_first(X0)  # so that no long column starts last
-        last = [time.perf_counter()]
-
-        def on_step(j, it, free):
-            steps.record(j, it, free)
-            if workers <= 1 and time.perf_counter() - last[0] >= STEP_REPORT_SECONDS:
-                last[0] = time.perf_counter()
-                report()
 
         def task(j):
-            self._on_step = lambda it, free: on_step(j, it, free)
+            self._on_step = lambda it, free: steps.record(j, it, free)
             try:
                 return self._column(F[:, j], LO[:, j], HI[:, j], X0[:, j], offsets[j])
             finally:
@@ -743,14 +738,13 @@ class BoxQP:
         ok = np.zeros(m, dtype=bool)
         reasons = [Stop.MAX_ITERATIONS] * m
         done = 0
-        steps = ColumnSteps(m, shared=workers > 1)
-        say(0, m, "columns solved: starting, " + (f"here, then in up to {workers} processes" if probe else
-                                                    f"in {workers} process{'es' if workers > 1 else ''}"))
+        say(0, m, starting_message(workers, probe))
 
         def report():
             message = steps.message()
             if message:
                 say(done, m, f"columns solved: {message}")
+        steps = ColumnSteps(m, shared=workers > 1, report=report, every=STEP_REPORT_SECONDS)
         for j, (x, it, nf, reason, gap, fell, cg) in self._columns(F2, LO, HI, X0, offsets, workers, steps, report,
                                                                    probe):
             X[:, j] = x

@@ -64,7 +64,8 @@ from .active_set import ActiveSetStop
 from .factorization import factorize
 from .multiplier_flow import flow_multipliers
 from .ordering import given_order
-from .parallel import STEP_REPORT_SECONDS, ColumnSteps, column_workers, longest_first, map_columns, should_probe
+from .parallel import (STEP_REPORT_SECONDS, ColumnSteps, column_workers, longest_first, map_columns,
+                       should_probe, starting_message)
 from .principal_blocks import PrincipalBlocks
 from .sparse_rows import SparseRows
 from .restriction import RegionSolve, restrict
@@ -1056,32 +1057,25 @@ class ConstrainedQP:
 
         # With a box solver, its steps within each column are reported as the box solver's own are (the
         # forked workers' through shared memory, read between results); the constrained steps are not.
-        steps = ColumnSteps(m, shared=workers > 1) if box is not None else None
-        last = [time.perf_counter()]
         done = 0
 
         def report():
             message = steps.message()
             if message and progress is not None:
                 progress(done, m, f"columns solved: {message} (bounds alone)")
+        steps = None if box is None else ColumnSteps(m, shared=workers > 1, report=report, every=STEP_REPORT_SECONDS)
 
         def task(j):
             start = None if X0 is None else X0[:, j]
             if box is None:
                 return 0, 0, self._column(F2[:, j], cons[j], start, float(offsets[j]))
-
-            def on_step(it, free):
-                steps.record(j, it, free)
-                if workers <= 1 and time.perf_counter() - last[0] >= STEP_REPORT_SECONDS:
-                    last[0] = time.perf_counter()
-                    report()
-            first = box.solve_column(F2[:, j], cons[j].lo, cons[j].hi, B0[:, j], offsets[j], on_step=on_step)
+            first = box.solve_column(F2[:, j], cons[j].lo, cons[j].hi, B0[:, j], offsets[j],
+                                     on_step=lambda it, free: steps.record(j, it, free))
             steps.record(j, 0, 0)  # its constrained steps are not reported
             col = self._column(F2[:, j], cons[j], first.x if first.converged else start, float(offsets[j]))
             return first.iterations, first.factorizations, col
         if box is not None and progress is not None:
-            progress(0, m, "columns solved: starting, " + (f"here, then in up to {workers} processes" if probe else
-                                                         f"in {workers} process{'es' if workers > 1 else ''}"))
+            progress(0, m, starting_message(workers, probe))
         tick = report if box is not None else None
         for j, (box_steps, box_factors, col) in map_columns(task, order, workers, tick=tick, every=STEP_REPORT_SECONDS,
                                                             probe=probe):

@@ -82,6 +82,12 @@ def longest_first(X0) -> "np.ndarray":
     return np.argsort(-np.abs(X0).sum(axis=0), kind="stable")
 
 
+def starting_message(workers: int, probe: bool) -> str:
+    """The progress message of column solvers as their columns start (``probe`` as :func:`map_columns`')."""
+    return "columns solved: starting, " + (f"here, then in up to {workers} processes" if probe else
+                                          f"in {workers} process{'es' if workers > 1 else ''}")
+
+
 def one_blas_thread():
     """Limit this process's BLAS libraries to one thread each, where processes share the cores.
 
@@ -107,9 +113,16 @@ class ColumnSteps:
         Columns.
     shared : bool
         Whether forked workers will write it.
+    report : callable() or None
+        Tells the caller's progress about the table. Without ``shared``
+        (the columns are solved here) :meth:`record` calls it, at most every
+        ``every`` seconds; with it, the caller's ``tick`` does.
+    every : float
+        Seconds between those reports.
     """
 
-    def __init__(self, m: int, shared: bool):
+    def __init__(self, m: int, shared: bool, report: Callable[[], None] | None = None,
+                 every: float = STEP_REPORT_SECONDS):
         import numpy as np
 
         if shared:
@@ -118,10 +131,16 @@ class ColumnSteps:
         else:
             self._table = np.zeros((m, 2), dtype=np.int64)
         self.finished = np.zeros(m, dtype=bool)
+        self._report = None if shared else report
+        self._every = every
+        self._last = time.perf_counter()
 
     def record(self, j: int, step: int, free: int) -> None:
-        """Column ``j`` is at active-set step ``step`` with ``free`` free entries."""
+        """Column ``j`` is at active-set step ``step`` with ``free`` free entries (reported where it is due)."""
         self._table[j] = (step, free)
+        if self._report is not None and time.perf_counter() - self._last >= self._every:
+            self._last = time.perf_counter()
+            self._report()
 
     def message(self) -> str:
         """The columns under way, e.g. "column 2 at active-set step 37 (1,234,567 free entries)"; "" if none.
