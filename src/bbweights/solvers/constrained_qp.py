@@ -1048,7 +1048,7 @@ class ConstrainedQP:
             if progress is not None:  # one message: a reporter may show one a second and drop the rest
                 progress(0, m, f"columns solved: none yet, factoring the {self.n:,}-row matrix"
                          + (f" ({note})" if note else ""))
-            B0 = box.unconstrained(F2) if X0 is None else X0  # H's factorization, made before the workers fork
+            B0 = box.unconstrained(F2) if X0 is None else X0  # the box solves' starts (H is factored already)
             order = longest_first(B0)
         nfac = int(self._H_factor is None)
         nfac -= self._full_factor() is False  # made before the workers fork: they share it
