@@ -61,8 +61,8 @@ from .held_entries import HeldEntries
 from .ordering import given_order, nested_dissection
 from .principal_blocks import PrincipalBlocks
 from .sparse_rows import SparseRows
-from .parallel import (STEP_REPORT_SECONDS, ColumnSteps, column_workers, longest_first, map_columns,
-                       should_probe, starting_message)
+from .parallel import (STEP_REPORT_SECONDS, ColumnSteps, column_workers, factoring_message, longest_first,
+                       map_columns, should_probe, starting_message)
 from .active_set import ActiveSetStop, Stop
 from .result import QPResult, QPStatus, box_kkt_residual, quadratic_objective, total_gap
 
@@ -721,7 +721,7 @@ class BoxQP:
         workers, note = self.plan_workers(m)
         # One message: a reporter may show one a second and drop the rest.
         if self._factor is None and (x0 is None or workers > 1):
-            say(0, m, f"columns solved: none yet, factoring the {self.n:,}-row matrix" + (f" ({note})" if note else ""))
+            say(0, m, factoring_message(self.n, note))
         elif note:
             say(0, m, f"columns solved: none yet ({note})")
         nfac = int(self._factor is None)  # H's, for the start and the gaps

@@ -64,8 +64,8 @@ from .active_set import ActiveSetStop
 from .factorization import factorize
 from .multiplier_flow import flow_multipliers
 from .ordering import given_order
-from .parallel import (STEP_REPORT_SECONDS, ColumnSteps, column_workers, longest_first, map_columns,
-                       should_probe, starting_message)
+from .parallel import (STEP_REPORT_SECONDS, ColumnSteps, column_workers, factoring_message, longest_first,
+                       map_columns, should_probe, starting_message)
 from .principal_blocks import PrincipalBlocks
 from .sparse_rows import SparseRows
 from .restriction import RegionSolve, restrict
@@ -1046,8 +1046,7 @@ class ConstrainedQP:
             box_workers, note = box.plan_workers(m)
             workers = min(workers, box_workers)
             if progress is not None:  # one message: a reporter may show one a second and drop the rest
-                progress(0, m, f"columns solved: none yet, factoring the {self.n:,}-row matrix"
-                         + (f" ({note})" if note else ""))
+                progress(0, m, factoring_message(self.n, note))
             B0 = box.unconstrained(F2) if X0 is None else X0  # the box solves' starts (H is factored already)
             order = longest_first(B0)
         nfac = int(self._H_factor is None)

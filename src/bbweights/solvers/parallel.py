@@ -82,6 +82,11 @@ def longest_first(X0) -> "np.ndarray":
     return np.argsort(-np.abs(X0).sum(axis=0), kind="stable")
 
 
+def factoring_message(n: int, note: str = "") -> str:
+    """The progress message of column solvers as they factor their ``n``-row matrix (``note``: the memory plan's)."""
+    return f"columns solved: none yet, factoring the {n:,}-row matrix" + (f" ({note})" if note else "")
+
+
 def starting_message(workers: int, probe: bool) -> str:
     """The progress message of column solvers as their columns start (``probe`` as :func:`map_columns`')."""
     return "columns solved: starting, " + (f"here, then in up to {workers} processes" if probe else
